@@ -1,0 +1,3 @@
+# Paper Table I, "categorical": the object's category alone.
+name: categorical
+attributes: [category]

@@ -1,0 +1,3 @@
+# Paper Table I, "visual": what a camera sees of the object itself.
+name: visual
+attributes: [shape, material, texture]

@@ -1,0 +1,3 @@
+from graspaff.cli import main
+
+main()

@@ -1,0 +1,107 @@
+"""The run config's schema, and the Hydra config groups derived from the registries.
+
+Every registered implementation becomes a Hydra config-group entry ``<kind>/<name>`` whose
+content is its config dataclass's defaults plus ``name``; so ``+reasoner=l1_logistic`` or
+``robot=panda`` work for third-party plugins as for built-ins, with no YAML to write.  The YAML
+under ``conf/`` holds the primary config, the feature sets and experiment presets.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING, DictConfig, OmegaConf, open_dict
+
+from graspaff.registry import Registries
+
+
+@dataclass
+class DatasetConfig:
+    """Where the knowledge-base worlds come from.
+
+    ``path``: a folder in the authors' layout (``data.txt`` of pracmln worlds), or a single
+    ``.db`` file.  Without it, ``name`` decides: ``auto`` takes an imported ``ardon2019`` when
+    ``graspaff-data import`` stored one and otherwise the embedded catalogue's generated worlds.
+    """
+
+    name: str = "auto"  # auto | embedded | an imported dataset's name
+    path: str | None = None
+    n_worlds: int = 1000  # embedded: how many worlds to generate
+    seed: int = 0  # embedded: generator seed
+    noise: float = 0.1  # embedded: share of annotator slips
+
+
+@dataclass
+class FeaturesConfig:
+    """Which attributes a reasoner may use (paper Table I's feature sets)."""
+
+    name: str = "all_location"
+    attributes: list[str] = field(
+        default_factory=lambda: ["shape", "material", "texture", "category", "location"]
+    )
+
+
+@dataclass
+class QueryConfig:
+    """Attributes given by hand for ``task=query`` (None: not observed)."""
+
+    shape: str | None = "cylinder"
+    material: str | None = "glass"
+    texture: str | None = "smooth"
+    category: str | None = "crockery"
+    location: str | None = "kitchen"
+    top_k: int = 10
+
+
+@dataclass
+class GraspaffConfig:
+    """The root of every run's config.  A key not listed here is a typo and fails at once."""
+
+    task: Any = MISSING
+    # Not in the defaults list, so that `+reasoner=NAME` and `+scene=NAME` work (Hydra 1.3);
+    # a run without them uses default_reasoner and default_scene.
+    reasoner: Any = None
+    scene: Any = None
+    default_reasoner: str = "mln"
+    default_scene: str = "office"
+    features: FeaturesConfig = field(default_factory=FeaturesConfig)
+    dataset: DatasetConfig = field(default_factory=DatasetConfig)
+    query: QueryConfig = field(default_factory=QueryConfig)
+    seed: int = 0
+    seeds: list[int] = field(default_factory=lambda: [0, 1, 2, 3, 4])
+    affordance: str | None = None  # the task's requested affordance (None: most probable)
+    object: str | None = None  # catalogue class for simulated episodes (None: sampled)
+    region: int | None = None  # ground-truth region for grasp episodes
+    perception: Any = None
+    regions: Any = None
+    select: Any = None
+    grasp_pose: Any = None
+    robot: Any = None
+    ik: Any = None
+    sim: Any = field(default_factory=lambda: {"send": "sapien"})
+    eval: Any = field(default_factory=dict)
+    trials: Any = field(default_factory=dict)
+
+
+def store_configs(registries: Registries, cs: ConfigStore | None = None) -> None:
+    """Put the schema and one config-group entry per registered implementation in Hydra's
+    ConfigStore."""
+    cs = cs if cs is not None else ConfigStore.instance()
+    cs.store(name="graspaff_schema", node=GraspaffConfig)
+    for kind, registry in registries.kinds.items():
+        for impl in registry:
+            defaults = dataclasses.asdict(impl.configure())
+            cs.store(group=kind, name=impl.name, node={"name": impl.name, **defaults})
+
+
+def with_defaults(cfg: DictConfig) -> DictConfig:
+    """Fill ``reasoner`` and ``scene`` from their stated defaults when a run names none."""
+    with open_dict(cfg):
+        if cfg.reasoner is None:
+            cfg.reasoner = OmegaConf.create({"name": cfg.default_reasoner})
+        if cfg.scene is None:
+            cfg.scene = OmegaConf.create({"name": cfg.default_scene})
+    return cfg

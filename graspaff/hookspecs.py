@@ -1,0 +1,196 @@
+"""graspaff's plugin interface: one registration hook per stage of Algorithm 1, plus tasks,
+scenes and robots.
+
+Every hook is called once per run, for every plugin, with a ``register`` callback::
+
+    register(name, factory, config)
+
+``name`` is what a config selects (``+reasoner=mln``), ``factory(config)`` builds the
+implementation from an instance of the ``config`` dataclass (the schema a Hydra config node is
+checked against, so a typo fails at once).  None of these hooks is ``firstresult``: every
+plugin's implementations are collected, and two plugins registering one name is an error.
+
+The built-in implementations are a plugin too (``graspaff.builtin``), loaded through the same
+``graspaff`` entry-point group as third-party packages.  The protocols below say what each
+stage's implementation must be callable with.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
+
+import pluggy
+
+from graspaff.types import (
+    CameraFrame,
+    ExecutionResult,
+    GraspAffordance,
+    GripperPose,
+    Labels,
+    NoResult,
+    Region,
+    Regions,
+    Selection,
+    World,
+)
+
+if TYPE_CHECKING:
+    import numpy as np
+
+PROJECT = "graspaff"
+hookspec = pluggy.HookspecMarker(PROJECT)
+hookimpl = pluggy.HookimplMarker(PROJECT)
+
+#: ``register(name, factory, config)``: see the module docstring.
+Register = Callable[[str, Callable[[Any], Any], type], None]
+
+
+@runtime_checkable
+class ImageToLabels(Protocol):
+    """Stage 1: attribute and location scores from the head-camera frame."""
+
+    def __call__(self, frame: CameraFrame) -> Labels | NoResult: ...
+
+
+@runtime_checkable
+class RegionsFromCloud(Protocol):
+    """Stage 2: the target object's grasp patches, labelled with grasp regions 1-3."""
+
+    def __call__(self, frame: CameraFrame) -> Regions | NoResult: ...
+
+
+@runtime_checkable
+class SemanticRelation(Protocol):
+    """Stage 3: a knowledge base fitted on labelled worlds that returns GA_r.
+
+    ``fit`` sees the attributes named in ``attributes`` only (the feature set); ``predict``
+    returns P(affordance, region | labels) for the affordances and regions seen in training.
+    """
+
+    def fit(
+        self, worlds: Sequence[World], attributes: Sequence[str], rng: np.random.Generator
+    ) -> None: ...
+
+    def predict(self, labels: Labels) -> GraspAffordance: ...
+
+    def predict_batch(self, labels: Sequence[Labels]) -> list[GraspAffordance]: ...
+
+
+@runtime_checkable
+class SelectGrasp(Protocol):
+    """Stage 4: the (affordance, region) to execute, given GA_r and the regions found."""
+
+    def __call__(
+        self, ga_r: GraspAffordance, available: Sequence[int], affordance: str | None
+    ) -> Selection | NoResult: ...
+
+
+@runtime_checkable
+class ExtractGraspPose(Protocol):
+    """Stage 5: a gripper pose from the chosen patch."""
+
+    def __call__(self, region: Region, frame: CameraFrame) -> GripperPose | NoResult: ...
+
+
+@runtime_checkable
+class Environment(Protocol):
+    """A world the robot acts in (a simulated scene episode, or a real cell)."""
+
+    def observe(self) -> CameraFrame: ...
+
+    def truth(self) -> Mapping[str, Any]: ...
+
+
+@runtime_checkable
+class SendToRobot(Protocol):
+    """Stage 6: execute the grasp in ``env`` and report what happened."""
+
+    def __call__(self, pose: GripperPose, env: Environment) -> ExecutionResult: ...
+
+
+class GraspaffSpec:
+    """The hook specifications.  Each is called as ``hook.NAME(register=callback)``."""
+
+    @hookspec
+    def register_image_to_labels(self, register: Register) -> None:
+        """Register ``imageToLabels`` implementations (factories return :class:`ImageToLabels`).
+        Selected by ``perception=NAME``."""
+
+    @hookspec
+    def register_regions_from_cloud(self, register: Register) -> None:
+        """Register ``regionsFromCloud`` implementations (:class:`RegionsFromCloud`).
+        Selected by ``regions=NAME``."""
+
+    @hookspec
+    def register_semantic_relation(self, register: Register) -> None:
+        """Register ``semanticRelation`` reasoners (:class:`SemanticRelation`).
+        Selected by ``+reasoner=NAME``."""
+
+    @hookspec
+    def register_select_grasp(self, register: Register) -> None:
+        """Register ``selectGrasp`` strategies (:class:`SelectGrasp`).
+        Selected by ``select=NAME``."""
+
+    @hookspec
+    def register_extract_grasp_pose(self, register: Register) -> None:
+        """Register ``extractGraspPose`` implementations (:class:`ExtractGraspPose`).
+        Selected by ``grasp_pose=NAME``."""
+
+    @hookspec
+    def register_send_to_robot(self, register: Register) -> None:
+        """Register ``sendToRobot`` implementations (:class:`SendToRobot`).
+        Selected by ``sim.send=NAME``."""
+
+    @hookspec
+    def register_scenes(self, register: Register) -> None:
+        """Register scenes; a factory returns an object with ``build()`` and
+        ``initialize(seed, object)`` that gives an :class:`Environment`.
+        Selected by ``+scene=NAME``."""
+
+    @hookspec
+    def register_robots(self, register: Register) -> None:
+        """Register robot descriptions (URDF, arm, gripper).  Selected by ``robot=NAME``."""
+
+    @hookspec
+    def register_ik_solvers(self, register: Register) -> None:
+        """Register inverse-kinematics solvers for a robot.  Selected by ``ik=NAME``."""
+
+    @hookspec
+    def register_tasks(self, register: Register) -> None:
+        """Register tasks; a factory returns a callable ``run(cfg, ctx) -> dict`` where ``cfg``
+        is the whole run config and ``ctx`` a :class:`graspaff.registry.RunContext`.
+        Selected by ``task=NAME``."""
+
+
+STAGE_HOOKS: Mapping[str, str] = {
+    "image_to_labels": "perception",
+    "regions_from_cloud": "regions",
+    "semantic_relation": "reasoner",
+    "select_grasp": "select",
+    "extract_grasp_pose": "grasp_pose",
+    "send_to_robot": "send",
+    "scenes": "scene",
+    "robots": "robot",
+    "ik_solvers": "ik",
+    "tasks": "task",
+}
+"""Each ``register_*`` hook's suffix and the config key that selects among what it registers."""
+
+
+__all__ = [
+    "PROJECT",
+    "STAGE_HOOKS",
+    "Environment",
+    "ExtractGraspPose",
+    "GraspaffSpec",
+    "ImageToLabels",
+    "NoResult",
+    "Register",
+    "RegionsFromCloud",
+    "SelectGrasp",
+    "SemanticRelation",
+    "SendToRobot",
+    "hookimpl",
+    "hookspec",
+]

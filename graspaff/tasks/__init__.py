@@ -1,0 +1,1 @@
+"""Tasks: what a ``graspaff task=NAME`` run does."""

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import importlib.metadata
 from collections.abc import Callable, Iterable
 from typing import Any
 
 import pluggy
 
 from graspaff import hookspecs
-from graspaff.registry import Registries, Registry
+from graspaff.registry import GraspaffError, Registries, Registry
 
 
 def get_plugin_manager(extra: Iterable[object] = (), *, entry_points: bool = True) -> pluggy.PluginManager:
@@ -21,7 +22,16 @@ def get_plugin_manager(extra: Iterable[object] = (), *, entry_points: bool = Tru
     pm = pluggy.PluginManager(hookspecs.PROJECT)
     pm.add_hookspecs(hookspecs.GraspaffSpec)
     if entry_points:
-        pm.load_setuptools_entrypoints(hookspecs.PROJECT)
+        for ep in importlib.metadata.entry_points(group=hookspecs.PROJECT):
+            if pm.get_plugin(ep.name) is not None:
+                continue
+            try:
+                plugin = ep.load()
+            except Exception as exc:  # a broken plugin names itself, not just its traceback
+                raise GraspaffError(
+                    f"plugin {ep.name!r} ({ep.value}) failed to load: {type(exc).__name__}: {exc}"
+                ) from exc
+            pm.register(plugin, name=ep.name)
     for plugin in extra:
         pm.register(plugin)
     pm.check_pending()

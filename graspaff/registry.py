@@ -39,6 +39,7 @@ class ConfigError(GraspaffError, ValueError):
 class Implementation(Generic[T]):
     """A registered implementation: its name, its factory, its config schema, its plugin."""
 
+    kind: str
     name: str
     factory: Callable[[Any], T]
     config: type
@@ -63,9 +64,9 @@ class Implementation(Generic[T]):
             return OmegaConf.to_object(merged)
         except OmegaConfBaseException as exc:
             fields = ", ".join(f.name for f in dataclasses.fields(self.config)) or "(none)"
+            reason = str(exc).splitlines()[0]
             raise ConfigError(
-                f"config of {self.name!r} ({self.plugin}): {exc.msg if hasattr(exc, 'msg') else exc}"
-                f"; its fields are: {fields}"
+                f"config of {self.kind} {self.name!r}: {reason}; its fields are: {fields}"
             ) from None
 
 
@@ -82,7 +83,7 @@ class Registry(Generic[T]):
         if name in self._items:
             other = self._items[name].plugin
             raise GraspaffError(f"{self.kind} {name!r} is registered twice ({other} and {plugin})")
-        self._items[name] = Implementation(name, factory, config, plugin)
+        self._items[name] = Implementation(self.kind, name, factory, config, plugin)
 
     def names(self) -> list[str]:
         return sorted(self._items)

@@ -1,0 +1,36 @@
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+
+def graspaff(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "graspaff", f"hydra.run.dir={cwd}/run", *args],
+        capture_output=True, text=True, cwd=cwd, timeout=120,
+    )
+
+
+def test_list_task_shows_builtins(tmp_path: Path) -> None:
+    done = graspaff("task=list", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert "best" in done.stdout and "builtin" in done.stdout
+
+
+def test_typo_in_a_root_key_fails_at_once(tmp_path: Path) -> None:
+    done = graspaff("task=list", "objet=mug", cwd=tmp_path)
+    assert done.returncode != 0
+    assert "objet" in done.stderr
+
+
+def test_unknown_task_lists_available(tmp_path: Path) -> None:
+    done = graspaff("task=fly", cwd=tmp_path)
+    assert done.returncode != 0
+    assert "Could not find 'task/fly'" in done.stderr and "list" in done.stderr
+
+
+def test_unknown_reasoner_lists_available(tmp_path: Path) -> None:
+    done = graspaff("task=list", "+reasoner=oracle_of_delphi", cwd=tmp_path)
+    assert done.returncode != 0
+    assert "reasoner/oracle_of_delphi" in done.stderr

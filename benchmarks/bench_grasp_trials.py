@@ -1,0 +1,87 @@
+"""Grasp trials: the 16 robot-test classes x 3 scenes x 5 seeds, ground-truth region and pose.
+
+    .venv/bin/python benchmarks/bench_grasp_trials.py [--seeds 5]
+        [--scenes kitchen,dining_room,office] [--classes mug,cup] [--all-regions]
+
+For every episode the grasp region is each of the class's graspable regions in turn when
+``--all-regions`` is given, else its first graspable region.  Prints success per class and per
+shape context, wall time per episode and physics steps per second (physics-only, no rendering).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections import defaultdict
+
+import numpy as np
+from graspaff_sapien.grasp_pose import grasp_pose_from_points
+from graspaff_sapien.scenes import Scene, make_scene_config
+from graspaff_sapien.send import SapienSend, SapienSendConfig
+
+from graspaff.catalogue import load_catalogue
+from graspaff.types import GripperPose
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument("--scenes", default="kitchen,dining_room,office")
+    ap.add_argument("--classes", default="")
+    ap.add_argument("--all-regions", action="store_true")
+    args = ap.parse_args()
+    cat = load_catalogue()
+    classes = [
+        c for c in cat.robot_test_classes() if not args.classes or c.name in args.classes.split(",")
+    ]
+    send = SapienSend(SapienSendConfig())
+    per_class: dict[str, list[bool]] = defaultdict(list)
+    per_shape: dict[str, list[bool]] = defaultdict(list)
+    reasons: dict[str, int] = defaultdict(int)
+    walls, steps, sim_walls = [], 0, 0.0
+    for scene_name in args.scenes.split(","):
+        scene = Scene(
+            scene_name,
+            make_scene_config(scene_name)(render=False, objects=[c.name for c in classes]),
+        )
+        scene.build()
+        for cls in classes:
+            regions = cls.graspable if args.all_regions else cls.graspable[:1]
+            for region in regions:
+                for seed in range(args.seeds):
+                    t0 = time.perf_counter()
+                    env = scene.initialize(seed, cls.name, region)
+                    pose = grasp_pose_from_points(
+                        env.region_points_world(region),
+                        env.world.support_top,
+                        np.array([0.0, -0.188]),
+                    )
+                    if isinstance(pose, GripperPose):
+                        r = send(pose, env)
+                        ok, reason = r.success, r.reason
+                        steps += int(r.extra.get("steps", 0))
+                        sim_walls += float(r.timings_s.get("simulate", 0.0))
+                    else:
+                        ok, reason = False, "invalid_pose"
+                    walls.append(time.perf_counter() - t0)
+                    per_class[cls.name].append(ok)
+                    per_shape[f"{cls.shape}/{scene_name}"].append(ok)
+                    reasons[reason] += 1
+                    if not ok:
+                        print(f"  fail {scene_name} {cls.name} r{region} s{seed}: {reason}")
+    print("\nsuccess per class:")
+    for name, v in per_class.items():
+        print(f"  {name:12s} {np.mean(v) * 100:5.1f}%  ({sum(v)}/{len(v)})")
+    print("success per shape/scene context:")
+    for name, v in sorted(per_shape.items()):
+        print(f"  {name:24s} {np.mean(v) * 100:5.1f}%  ({sum(v)}/{len(v)})")
+    allv = [x for v in per_class.values() for x in v]
+    print(f"overall {np.mean(allv) * 100:.1f}% of {len(allv)} episodes; reasons {dict(reasons)}")
+    print(
+        f"wall per episode: mean {np.mean(walls):.2f} s, max {np.max(walls):.2f} s; "
+        f"physics {steps / max(sim_walls, 1e-9):.0f} steps/s"
+    )
+
+
+if __name__ == "__main__":
+    main()

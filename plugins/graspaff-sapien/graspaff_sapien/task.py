@@ -1,0 +1,177 @@
+"""``task=grasp_episode``: one simulated grasp with a ground-truth region.
+
+``graspaff task=grasp_episode +scene=kitchen object=mug region=3 seed=0`` builds the scene, places
+the object (region defaults to the class's first graspable one), computes a grasp pose from the
+ground-truth patch (:func:`graspaff_sapien.grasp_pose.grasp_pose_from_points`), executes it with
+``sim.send`` and writes ``head.png``, ``overview.png`` (target region colour-coded) and
+``episode.json`` into the run directory (each atomically).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+
+from graspaff.registry import RunContext
+from graspaff.types import ExecutionResult, NoResult
+from graspaff_sapien.env import REGION_COLORS
+from graspaff_sapien.grasp_pose import grasp_pose_from_points
+from graspaff_sapien.robots import atomic_write_bytes, atomic_write_text
+
+
+@dataclass
+class GraspEpisodeConfig:
+    """``task=grasp_episode``."""
+
+    images: bool = True  # write head.png / overview.png (needs rendering)
+
+
+def _get(cfg: Any, key: str, default: Any = None) -> Any:
+    if cfg is None:
+        return default
+    value = (
+        OmegaConf.select(cfg, key, default=default)
+        if isinstance(cfg, DictConfig)
+        else cfg.get(key, default)
+    )
+    return default if value is None else value
+
+
+def _node(cfg: Any, key: str, default_name: str) -> tuple[str, dict[str, Any]]:
+    node = _get(cfg, key)
+    if node is None:
+        return default_name, {}
+    if isinstance(node, str):
+        return node, {}
+    plain = (
+        OmegaConf.to_container(node, resolve=True) if isinstance(node, DictConfig) else dict(node)
+    )
+    assert isinstance(plain, dict)
+    name = str(plain.pop("name", default_name) or default_name)
+    return name, {str(k): v for k, v in plain.items()}
+
+
+def write_png(path: Path, rgb: np.ndarray) -> None:
+    import cv2
+
+    ok, buf = cv2.imencode(".png", np.ascontiguousarray(rgb[..., ::-1]))
+    if not ok:  # pragma: no cover
+        raise RuntimeError(f"could not encode {path}")
+    atomic_write_bytes(path, buf.tobytes())
+
+
+def overview_image(env: Any, region: int) -> np.ndarray:
+    """The third-person view with the target's regions tinted (the target region strongest)."""
+    frame = env.overview()
+    rgb = frame.rgb.astype(np.float64)
+    regions = env.region_map()
+    for r, color in REGION_COLORS.items():
+        mask = regions == r
+        alpha = 0.75 if r == region else 0.25
+        rgb[mask] = (1 - alpha) * rgb[mask] + alpha * np.asarray(color, dtype=np.float64)
+    return np.clip(rgb, 0, 255).astype(np.uint8)
+
+
+def run_episode(
+    cfg: Any, ctx: RunContext, task_cfg: GraspEpisodeConfig | None = None
+) -> dict[str, Any]:
+    task_cfg = task_cfg or GraspEpisodeConfig()
+    regs = ctx.registries
+    t_start = time.perf_counter()
+    scene_name, scene_over = _node(cfg, "scene", "office")
+    robot_name, robot_over = _node(cfg, "robot", "pr2")
+    ik_name, ik_over = _node(cfg, "ik", "placo")
+    sim = _get(cfg, "sim")
+    sim_plain: dict[str, Any] = {}
+    if sim is not None:
+        plain = (
+            OmegaConf.to_container(sim, resolve=True) if isinstance(sim, DictConfig) else dict(sim)
+        )
+        assert isinstance(plain, dict)
+        sim_plain = {str(k): v for k, v in plain.items()}
+    send_name = str(sim_plain.pop("send", "sapien") or "sapien")
+    sim_plain.pop("name", None)
+    send_impl = regs["send"].get(send_name)
+    if "output_dir" in {f for f in getattr(send_impl.config, "__dataclass_fields__", {})}:
+        sim_plain.setdefault("output_dir", str(ctx.output_dir))
+    send = send_impl.build(sim_plain)
+    scene = regs["scene"].get(scene_name).build(scene_over)
+    robot_spec = regs["robot"].get(robot_name).build(robot_over)
+    ik = regs["ik"].get(ik_name).build(ik_over)
+    seed = int(_get(cfg, "seed", 0))
+    object_name = _get(cfg, "object")
+    region = _get(cfg, "region")
+    t0 = time.perf_counter()
+    scene.build(robot=robot_spec, ik=ik)
+    t_build = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    env = scene.initialize(seed, object_name, None if region is None else int(region))
+    t_init = time.perf_counter() - t0
+    region = env.region
+    out = Path(ctx.output_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    images = bool(task_cfg.images) and env.world.render
+    if images:
+        write_png(out / "head.png", env.observe().rgb)
+    t_head = time.perf_counter() - t0
+    base = env.world.base_pose
+    shoulder = base[:2, 3] + (np.array([0.0, -0.188]) if robot_spec.name == "pr2" else 0.0)
+    pose = grasp_pose_from_points(env.region_points_world(region), env.world.support_top, shoulder)
+    if isinstance(pose, NoResult):
+        reason = "invalid_pose"
+        result = ExecutionResult(False, reason, extra={"detail": str(pose)})
+    else:
+        result = send(pose, env)
+    t0 = time.perf_counter()
+    if images:
+        write_png(out / "overview.png", overview_image(env, region))
+    t_over = time.perf_counter() - t0
+    timings = {
+        "build": t_build,
+        "initialize": t_init,
+        "head_render": t_head,
+        **{k: float(v) for k, v in result.timings_s.items()},
+        "overview_render": t_over,
+        "total": time.perf_counter() - t_start,
+    }
+    episode = {
+        "object": env.model.name,
+        "scene": scene_name,
+        "robot": robot_spec.name,
+        "region": int(region),
+        "region_name": env.model.cls.regions[int(region)],
+        "seed": seed,
+        "send": send_name,
+        "success": bool(result.success),
+        "reason": result.reason,
+        "lift_height_m": float(result.lift_height_m),
+        "contact_region": result.contact_region,
+        "timings_s": timings,
+        "detail": str(result.extra.get("detail", "")),
+        "grasp_pose": None if isinstance(pose, NoResult) else pose.as_dict(),
+        "steps": result.extra.get("steps"),
+        "material": env.model.material,
+        "texture": env.model.texture,
+    }
+    atomic_write_text(out / "episode.json", json.dumps(episode, indent=2))
+    if ctx.console is not None:
+        ctx.console.print(
+            f"grasp_episode {scene_name}/{env.model.name} region {region}: "
+            f"{'success' if result.success else 'failure'} ({result.reason}), "
+            f"lift {result.lift_height_m:.3f} m -> {out}"
+        )
+    return episode
+
+
+def make_grasp_episode(config: GraspEpisodeConfig) -> Any:
+    def run(cfg: Any, ctx: RunContext) -> dict[str, Any]:
+        return run_episode(cfg, ctx, config)
+
+    return run

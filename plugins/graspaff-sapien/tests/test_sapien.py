@@ -1,0 +1,249 @@
+"""graspaff-sapien: URDF preparation, FK/IK, grasps in simulation, the episode task, bad input."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from omegaconf import OmegaConf
+
+pytest.importorskip("sapien")
+pytest.importorskip("placo")
+
+import graspaff_sapien.plugin as sapien_plugin
+from graspaff_sapien.grasp_pose import grasp_pose_from_points
+from graspaff_sapien.ik import PlacoIK, PlacoIKConfig
+from graspaff_sapien.objects import build_object
+from graspaff_sapien.robots import (
+    active_joint_names,
+    load_placo_robot,
+    load_sapien_robot,
+    panda_spec,
+    pr2_spec,
+    prepare_urdf,
+)
+from graspaff_sapien.scenes import Scene, make_scene_config
+from graspaff_sapien.send import SapienSend, SapienSendConfig
+
+from graspaff.plugins import get_plugin_manager, load_registries
+from graspaff.registry import RunContext, UnknownImplementation
+from graspaff.types import GripperPose
+
+pytestmark = pytest.mark.sim
+
+
+@pytest.fixture(scope="module")
+def registries():
+    return load_registries(get_plugin_manager([sapien_plugin], entry_points=False))
+
+
+@pytest.fixture(scope="module")
+def kitchen():
+    scene = Scene("kitchen", make_scene_config("kitchen")(render=False, distractors=1))
+    scene.build()
+    return scene
+
+
+def _grasp(scene, obj: str, region: int, seed: int = 0, **send_kw):
+    env = scene.initialize(seed, obj, region)
+    pose = grasp_pose_from_points(
+        env.region_points_world(region), env.world.support_top, np.array([0.0, -0.188])
+    )
+    assert isinstance(pose, GripperPose), pose
+    return env, pose, SapienSend(SapienSendConfig(**send_kw))(pose, env)
+
+
+def test_registrations(registries):
+    assert registries["scene"].names() == sorted(
+        ["office", "kitchen", "dining_room", "bedroom", "bathroom", "living_room", "closet"]
+    )
+    assert registries["robot"].names() == ["panda", "pr2"]
+    assert registries["ik"].names() == ["placo"]
+    assert registries["send"].names() == ["dry_run", "sapien"]
+    assert "grasp_episode" in registries["task"]
+
+
+@pytest.mark.parametrize("spec_fn", [pr2_spec, panda_spec])
+def test_urdf_preparation_and_load(spec_fn):
+    import sapien
+
+    spec = spec_fn()
+    path = prepare_urdf(spec)
+    text = path.read_text()
+    assert "<transmission" not in text and "<gazebo" not in text
+    assert "package://" not in text and "<mimic" not in text
+    scene = sapien.Scene()
+    robot = load_sapien_robot(scene, spec)
+    names = active_joint_names(robot)
+    assert set(spec.arm_joints) <= set(names)
+    assert spec.gripper.driver in names
+    for link in robot.get_links():  # self-collision disabled by collision groups
+        for shape in link.get_collision_shapes():
+            assert shape.get_collision_groups()[3] == 7
+
+
+@pytest.mark.parametrize("spec_fn", [pr2_spec, panda_spec])
+def test_fk_agreement_placo_sapien(spec_fn):
+    import sapien
+
+    spec = spec_fn()
+    scene = sapien.Scene()  # keep the scene alive while its robot is used
+    robot = load_sapien_robot(scene, spec)
+    placo_robot = load_placo_robot(spec)
+    base_inv = np.linalg.inv(robot.get_root_pose().to_transformation_matrix())
+    rng = np.random.default_rng(0)
+    worst = 0.0
+    for _ in range(10):
+        q = []
+        for joint in robot.get_active_joints():
+            lo, hi = joint.get_limits()[0]
+            q.append(rng.uniform(max(lo, -3.0), min(hi, 3.0)))
+        robot.set_qpos(np.array(q, dtype=np.float32))
+        for name, value in zip(active_joint_names(robot), q, strict=True):
+            placo_robot.set_joint(name, float(value))
+        placo_robot.update_kinematics()
+        for link in robot.get_links():
+            try:
+                T_p = placo_robot.get_T_world_frame(link.get_name())
+            except Exception:
+                continue
+            T_s = base_inv @ link.get_entity_pose().to_transformation_matrix()
+            worst = max(worst, float(np.linalg.norm(T_s[:3, 3] - T_p[:3, 3])))
+    assert worst < 1e-3
+
+
+def test_ik_reachable_and_unreachable():
+    spec = pr2_spec()
+    ik = PlacoIK(PlacoIKConfig())
+    T = np.eye(4)
+    T[:3, :3] = np.column_stack([[0, 0, -1.0], [0, 1.0, 0], [1.0, 0, 0]])
+    T[:3, 3] = [0.6, -0.2, 0.85]
+    res = ik.solve(spec, T)
+    assert res.ok and res.position_error_m < 0.004
+    reached = ik.fk(spec, res.q)
+    assert np.linalg.norm(reached[:3, 3] - T[:3, 3]) < 0.004
+    far = T.copy()
+    far[:3, 3] = [2.0, -0.2, 0.85]
+    bad = ik.solve(spec, far)
+    assert not bad.ok and bad.reason == "unreachable" and bad.q == {}
+    nan = T.copy()
+    nan[0, 3] = math.nan
+    assert ik.solve(spec, nan).reason == "invalid_pose"
+
+
+def test_objects_have_regions_and_mass():
+    from graspaff.catalogue import load_catalogue
+
+    for name in load_catalogue():
+        model = build_object(name, 0)
+        _, labels = model.mesh()
+        assert set(labels.tolist()) == {1, 2, 3}, name
+        assert 0.01 <= model.mass <= 0.6
+    with pytest.raises(UnknownImplementation, match="available"):
+        build_object("unicorn", 0)
+
+
+@pytest.mark.slow
+def test_top_grasp_lifts(kitchen):
+    _, pose, result = _grasp(kitchen, "knife", 3)
+    assert pose.approach[2] < -0.9  # from the top
+    assert result.success, result
+    assert result.reason == "ok" and result.lift_height_m > 0.07
+    assert result.contact_region == 3
+
+
+@pytest.mark.slow
+def test_side_grasp_lifts(kitchen):
+    _, pose, result = _grasp(kitchen, "bottle", 2)
+    assert abs(pose.approach[2]) < 0.5  # from the side
+    assert result.success, result
+    assert result.contact_region == 2
+
+
+@pytest.mark.slow
+def test_determinism(kitchen):
+    a = _grasp(kitchen, "cup", 1, seed=3)[2]
+    b = _grasp(kitchen, "cup", 1, seed=3)[2]
+    assert (a.success, a.reason, a.contact_region) == (b.success, b.reason, b.contact_region)
+    assert a.lift_height_m == pytest.approx(b.lift_height_m, abs=1e-6)
+
+
+def test_bad_poses(kitchen):
+    env = kitchen.initialize(0, "cup", 2)
+    send = SapienSend(SapienSendConfig())
+    R = np.column_stack([[0, 0, -1.0], [0, 1.0, 0], [1.0, 0, 0]])
+    nan = send(GripperPose(np.array([math.nan, 0.0, 0.8]), R), env)
+    assert not nan.success and nan.reason == "invalid_pose"
+    far = send(GripperPose(np.array([2.5, 0.0, 0.8]), R), env)
+    assert not far.success and far.reason == "unreachable"
+    wide = send(GripperPose(np.array([0.6, -0.2, 0.8]), R, width=0.2), env)
+    assert not wide.success and wide.reason == "invalid_pose" and wide.extra["too_wide"]
+    # a step budget too small to finish: bounded, reported, no hang
+    pose = grasp_pose_from_points(
+        env.region_points_world(2), env.world.support_top, np.array([0, -0.188])
+    )
+    short = SapienSend(SapienSendConfig(max_steps=50))(pose, env)
+    assert not short.success and short.reason == "unstable" and short.extra["steps"] <= 50
+
+
+def test_unknown_names(registries, kitchen):
+    with pytest.raises(UnknownImplementation, match="kitchen"):
+        registries["scene"].get("garage")
+    with pytest.raises(UnknownImplementation, match="pr2"):
+        registries["robot"].get("atlas")
+    with pytest.raises(UnknownImplementation, match="mug"):
+        kitchen.initialize(0, "unicorn")
+
+
+def test_panda_dry_run(tmp_path):
+    from graspaff_sapien.send import DryRunConfig, DryRunSend
+
+    scene = Scene("office", make_scene_config("office")(render=False, distractors=0))
+    scene.build(robot=panda_spec())
+    env = scene.initialize(0, "box", 1)
+    pose = grasp_pose_from_points(
+        env.region_points_world(1), env.world.support_top, env.world.base_pose[:2, 3]
+    )
+    result = DryRunSend(DryRunConfig(output_dir=str(tmp_path)))(pose, env)
+    assert result.success, result
+    doc = json.loads((tmp_path / "dry_run_trajectory.json").read_text())
+    assert doc["robot"] == "panda" and len(doc["trajectory"]) > 10
+
+
+@pytest.mark.slow
+def test_grasp_episode_task(registries, tmp_path):
+    from graspaff_sapien.env import rendering_available
+
+    cfg = OmegaConf.create(
+        {
+            "scene": {"name": "dining_room", "distractors": 1},
+            "object": "cup",
+            "region": None,
+            "seed": 1,
+            "robot": {"name": "pr2"},
+            "ik": {"name": "placo"},
+            "sim": {"send": "sapien"},
+        }
+    )
+    run = registries["task"].build("grasp_episode")
+    episode = run(cfg, RunContext(registries, tmp_path))
+    saved = json.loads((tmp_path / "episode.json").read_text())
+    for key in (
+        "object",
+        "scene",
+        "region",
+        "seed",
+        "success",
+        "reason",
+        "lift_height_m",
+        "contact_region",
+        "timings_s",
+    ):
+        assert key in saved
+    assert saved["region"] == 1 and episode["object"] == "cup"
+    assert saved["success"], saved
+    if rendering_available():
+        assert (tmp_path / "head.png").stat().st_size > 1000
+        assert (tmp_path / "overview.png").stat().st_size > 1000

@@ -1,13 +1,140 @@
-"""Hydra callback that combines a multirun's per-job results into one table."""
+"""Hydra callback that combines a multirun's per-job results into one table.
+
+At the end of a multirun (``graspaff -m task=zero_shot +reasoner=mln,l1_logistic
+features=visual,categorical``), :class:`CombineResults` reads every job's ``zero_shot.json``
+under the sweep folder and writes one table, rows reasoners and columns feature sets, as
+``combined.json``, ``combined.csv`` and ``combined.md`` in the sweep folder (atomically), and
+prints it.  A sweep of another task, or one whose jobs all failed, writes nothing.
+"""
 
 from __future__ import annotations
 
+import json
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig
+from rich.console import Console
+from rich.table import Table
+
+from graspaff.data import write_atomic
+
+RESULT_NAME = "zero_shot.json"
+FEATURE_ORDER = ("visual", "categorical", "all_location")
+REASONER_ORDER = ("mln", "svm_kb", "decision_tree", "l1_logistic")
+
+
+def collect(sweep_dir: Path) -> list[dict[str, Any]]:
+    """Every readable job result under ``sweep_dir`` (its job folders, one level down or two)."""
+    results = []
+    for path in sorted(
+        [*sweep_dir.glob(f"*/{RESULT_NAME}"), *sweep_dir.glob(f"*/*/{RESULT_NAME}")]
+    ):
+        try:
+            data = json.loads(path.read_text())
+        except (OSError, ValueError):
+            continue
+        if isinstance(data, dict) and {"reasoner", "features", "mean_auc", "std_auc"} <= set(data):
+            data["job_dir"] = str(path.parent.relative_to(sweep_dir))
+            results.append(data)
+    return results
+
+
+def _ordered(names: Iterable[str], preferred: Sequence[str]) -> list[str]:
+    names = set(names)
+    return [n for n in preferred if n in names] + sorted(names - set(preferred))
+
+
+def combine(results: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """The combined table: ``cells[reasoner][features] = {mean_auc, std_auc, seeds, job_dir}``.
+    Where two jobs share a cell, the later job folder wins."""
+    cells: dict[str, dict[str, dict[str, Any]]] = {}
+    for r in sorted(results, key=lambda r: str(r.get("job_dir", ""))):
+        cells.setdefault(str(r["reasoner"]), {})[str(r["features"])] = {
+            "mean_auc": float(r["mean_auc"]),
+            "std_auc": float(r["std_auc"]),
+            "seeds": list(r.get("seeds", [])),
+            "job_dir": r.get("job_dir", ""),
+        }
+    reasoners = _ordered(cells, REASONER_ORDER)
+    features = _ordered({f for row in cells.values() for f in row}, FEATURE_ORDER)
+    return {
+        "metric": "mean one-vs-rest ROC AUC over affordances (zero-shot split)",
+        "reasoners": reasoners,
+        "features": features,
+        "cells": cells,
+    }
+
+
+def _cell(table: Mapping[str, Any], reasoner: str, features: str) -> Mapping[str, Any] | None:
+    cell: Mapping[str, Any] | None = table["cells"].get(reasoner, {}).get(features)
+    return cell
+
+
+def to_csv(table: Mapping[str, Any]) -> str:
+    lines = ["reasoner," + ",".join(f"{f}_mean,{f}_std" for f in table["features"])]
+    for r in table["reasoners"]:
+        values = []
+        for f in table["features"]:
+            c = _cell(table, r, f)
+            values += [f"{c['mean_auc']:.4f}", f"{c['std_auc']:.4f}"] if c else ["", ""]
+        lines.append(",".join([r, *values]))
+    return "\n".join(lines) + "\n"
+
+
+def to_markdown(table: Mapping[str, Any]) -> str:
+    lines = [
+        "| reasoner | " + " | ".join(table["features"]) + " |",
+        "|---|" + "---|" * len(table["features"]),
+    ]
+    for r in table["reasoners"]:
+        row = []
+        for f in table["features"]:
+            c = _cell(table, r, f)
+            row.append(f"{c['mean_auc']:.3f} ± {c['std_auc']:.3f}" if c else "—")
+        lines.append(f"| {r} | " + " | ".join(row) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def to_rich(table: Mapping[str, Any]) -> Table:
+    out = Table(title="zero-shot ROC AUC (mean ± std over seeds)")
+    out.add_column("reasoner")
+    for f in table["features"]:
+        out.add_column(f, justify="right")
+    for r in table["reasoners"]:
+        cells = []
+        for f in table["features"]:
+            c = _cell(table, r, f)
+            cells.append(f"{c['mean_auc']:.3f} ± {c['std_auc']:.3f}" if c else "—")
+        out.add_row(r, *cells)
+    return out
+
+
+def write_combined(sweep_dir: Path, console: Console | None = None) -> dict[str, Any] | None:
+    """Combine the results under ``sweep_dir`` and write them; None when there are none."""
+    results = collect(sweep_dir)
+    if not results:
+        return None
+    table = combine(results)
+    write_atomic(sweep_dir / "combined.json", json.dumps(table, indent=1))
+    write_atomic(sweep_dir / "combined.csv", to_csv(table))
+    write_atomic(sweep_dir / "combined.md", to_markdown(table))
+    if console is not None:
+        console.print(to_rich(table))
+        console.print(f"combined table written to {sweep_dir}/combined.{{json,csv,md}}")
+    return table
 
 
 class CombineResults(Callback):
+    """``hydra.callbacks.combine`` (conf/config.yaml): see the module docstring."""
+
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
-        del config, kwargs
+        del kwargs
+        try:
+            sweep_dir = Path(str(config.hydra.sweep.dir))
+        except Exception:  # no hydra node: not a multirun we can combine
+            return
+        if sweep_dir.is_dir():
+            write_combined(sweep_dir, Console())

@@ -20,8 +20,17 @@ fi
 
 codename="$(. /etc/os-release && echo "${VERSION_CODENAME:-bookworm}")"
 list="/etc/apt/sources.list.d/backports.list"
-line="deb http://deb.debian.org/debian ${codename}-backports main"
-if ! grep -qsF "$line" "$list"; then
+# Backports come from the mirror this machine's apt already uses for the main archive.
+mirror="$(grep -hsE '^\s*URIs:' /etc/apt/sources.list.d/*.sources | awk '{print $2}' | grep -v -- '-security' | head -n1)"
+if [[ -z "$mirror" ]]; then
+    mirror="$(grep -hsE '^\s*deb\s' /etc/apt/sources.list | awk '{print $2}' | grep -v -- '-security' | head -n1)"
+fi
+if [[ -z "$mirror" ]]; then
+    echo "install-system-deps: no Debian mirror found in /etc/apt sources" >&2
+    exit 1
+fi
+line="deb ${mirror} ${codename}-backports main"
+if ! grep -qsE "^deb .* ${codename}-backports" "$list"; then
     echo "$line" | $SUDO tee "$list" >/dev/null
 fi
 export DEBIAN_FRONTEND=noninteractive

@@ -1,0 +1,130 @@
+"""Benchmark of the four semanticRelation reasoners (prints its figures; not a timed test).
+
+- fit time on all worlds (all+location), one-query latency and a 1,000-query batch;
+- the zero-shot ROC AUC table of paper Table I (seeds 0-4, visual / categorical /
+  all+location) on the authors' data (``../shared/datasets/ardon2019``, when present) and on the
+  embedded catalogue's worlds (1,000 worlds, generator seed 0, noise 0.1).
+
+    .venv/bin/python benchmarks/bench_reasoners.py [--json OUT.json] [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from collections.abc import Sequence
+from functools import partial
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import graspaff.builtin
+from graspaff.data import embedded_worlds, read_worlds
+from graspaff.plugins import get_plugin_manager, load_registries
+from graspaff.reasoners.common import labels_of
+from graspaff.tasks.zero_shot import evaluate_seed, summarise
+from graspaff.types import ATTRIBUTES, World
+
+SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "datasets" / "ardon2019"
+REASONERS = ("mln", "svm_kb", "decision_tree", "l1_logistic")
+FEATURES = {
+    "visual": ("shape", "material", "texture"),
+    "categorical": ("category",),
+    "all_location": ATTRIBUTES,
+}
+PAPER = {  # paper Table I (3,280 worlds)
+    "mln": (0.75, 0.79, 0.84),
+    "svm_kb": (0.73, 0.77, 0.82),
+    "decision_tree": (0.72, 0.75, 0.79),
+    "l1_logistic": (0.70, 0.74, 0.77),
+}
+
+
+def timings(registries: Any, name: str, worlds: Sequence[World], repeats: int) -> dict[str, float]:
+    impl = registries["reasoner"].get(name)
+    fit_s = []
+    reasoner = None
+    for r in range(repeats):
+        reasoner = impl.build()
+        t0 = time.perf_counter()
+        reasoner.fit(worlds, list(ATTRIBUTES), np.random.default_rng(r))
+        fit_s.append(time.perf_counter() - t0)
+    assert reasoner is not None
+    labels = [labels_of(worlds[i % len(worlds)], ATTRIBUTES) for i in range(1000)]
+    one = []
+    for lab in labels[:50]:
+        t0 = time.perf_counter()
+        reasoner.predict(lab)
+        one.append(time.perf_counter() - t0)
+    t0 = time.perf_counter()
+    reasoner.predict_batch(labels)
+    batch = time.perf_counter() - t0
+    return {
+        "fit_s": float(np.median(fit_s)),
+        "predict_one_ms": 1e3 * float(np.median(one)),
+        "predict_1000_s": batch,
+    }
+
+
+def auc_table(registries: Any, worlds: Sequence[World], seeds: Sequence[int]) -> dict[str, Any]:
+    table: dict[str, Any] = {}
+    for name in REASONERS:
+        for fs, attributes in FEATURES.items():
+            make = partial(registries["reasoner"].build, name)
+            aucs = [evaluate_seed(make, worlds, attributes, s)["auc"] for s in seeds]
+            mean, std = summarise(aucs)
+            table.setdefault(name, {})[fs] = {"mean_auc": mean, "std_auc": std, "per_seed": aucs}
+            print(f"  {name:14s} {fs:13s} {mean:.3f} ± {std:.3f}", flush=True)
+    return table
+
+
+def markdown(table: dict[str, Any], paper: bool) -> str:
+    head = (
+        "| reasoner | " + " | ".join(FEATURES) + " |" + (" paper (v / c / a+l) |" if paper else "")
+    )
+    lines = [head, "|---|" + "---|" * (len(FEATURES) + int(paper))]
+    for name in REASONERS:
+        cells = [
+            f"{table[name][fs]['mean_auc']:.3f} ± {table[name][fs]['std_auc']:.3f}"
+            for fs in FEATURES
+        ]
+        extra = [" / ".join(f"{v:.2f}" for v in PAPER[name])] if paper else []
+        lines.append(f"| {name} | " + " | ".join(cells + extra) + " |")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--json", type=Path, help="also write the figures here")
+    parser.add_argument("--quick", action="store_true", help="seed 0 only, one fit repeat")
+    args = parser.parse_args()
+    seeds = [0] if args.quick else [0, 1, 2, 3, 4]
+    registries = load_registries(get_plugin_manager([graspaff.builtin], entry_points=False))
+    datasets = {}
+    if SHARED.exists():
+        datasets["ardon2019"] = read_worlds(SHARED / "data.txt")
+    datasets["embedded"] = embedded_worlds(1000, seed=0, noise=0.1)
+    out: dict[str, Any] = {"seeds": seeds, "timings": {}, "zero_shot": {}}
+    for ds, worlds in datasets.items():
+        print(f"timings on {ds} ({len(worlds)} worlds, all+location):")
+        out["timings"][ds] = {}
+        for name in REASONERS:
+            t = timings(registries, name, worlds, 1 if args.quick else 3)
+            out["timings"][ds][name] = t
+            print(
+                f"  {name:14s} fit {t['fit_s']:.3f} s   one query {t['predict_one_ms']:.2f} ms"
+                f"   1,000 queries {t['predict_1000_s']:.3f} s",
+                flush=True,
+            )
+    for ds, worlds in datasets.items():
+        print(f"zero-shot ROC AUC on {ds}, seeds {seeds}:")
+        out["zero_shot"][ds] = auc_table(registries, worlds, seeds)
+        print(markdown(out["zero_shot"][ds], paper=ds == "ardon2019"))
+    if args.json:
+        args.json.write_text(json.dumps(out, indent=1))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,130 @@
+"""``task=query``: ask the knowledge base about one object (paper Table III).
+
+``graspaff task=query +reasoner=mln query.shape=cylinder query.material=glass
+query.texture=smooth query.category=crockery query.location=kitchen`` fits the reasoner on the
+run's dataset (only the attributes of ``features``), and prints the (affordance, region,
+probability) list, most probable first, with the marginal P(affordance) and, where the reasoner
+gives one, an explanation (for ``mln``: the formulas that contributed most).  ``query.json`` in
+the run folder holds the same, written atomically.
+
+An attribute left ``null`` is not observed.  A value outside the dataset's vocabulary fails
+with :class:`graspaff.reasoners.common.UnknownAttributeValue`, which lists the known values.
+An observed attribute that is not in the feature set is reported and ignored.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from omegaconf import DictConfig
+from rich.table import Table
+
+from graspaff.data import resolve_worlds, write_atomic
+from graspaff.reasoners.common import UnknownAttributeValue
+from graspaff.registry import ConfigError, RunContext
+from graspaff.types import ATTRIBUTES, GraspAffordance, Labels, World
+
+RESULT_FILE = "query.json"
+
+
+@dataclass
+class QueryTaskConfig:
+    """``task=query``.  The evidence itself is the root ``query.*`` node."""
+
+
+def query_evidence(query: Mapping[str, Any]) -> dict[str, str]:
+    """The observed attributes of a ``query`` config node (those not null)."""
+    return {a: str(query[a]) for a in ATTRIBUTES if query.get(a) is not None}
+
+
+def check_vocabulary(evidence: Mapping[str, str], worlds: Sequence[World]) -> None:
+    """Raise :class:`UnknownAttributeValue` for a value no world shows."""
+    for attribute, value in evidence.items():
+        vocabulary = sorted({w.values[attribute] for w in worlds})
+        if value not in vocabulary:
+            raise UnknownAttributeValue(attribute, value, vocabulary)
+
+
+def result_of(ga: GraspAffordance, top_k: int) -> dict[str, Any]:
+    ranked = ga.ranked()
+    return {
+        "ranked": [{"affordance": a, "region": r, "p": p} for a, r, p in ranked[:top_k]],
+        "n_pairs": len(ranked),
+        "affordances": dict(sorted(ga.affordance_marginals().items(), key=lambda kv: -kv[1])),
+        "explanation": [{"formula": f, "contribution": c} for f, c in ga.explanation],
+    }
+
+
+class QueryTask:
+    """See the module docstring."""
+
+    def __init__(self, config: QueryTaskConfig) -> None:
+        self.config = config
+
+    def __call__(self, cfg: DictConfig, ctx: RunContext) -> dict[str, Any]:
+        top_k = int(cfg.query.top_k)
+        if top_k < 1:
+            raise ConfigError(f"query.top_k must be at least 1, got {top_k}")
+        attributes = [str(a) for a in cfg.features.attributes]
+        evidence = query_evidence(cfg.query)
+        ds = cfg.dataset
+        worlds, source = resolve_worlds(
+            ds.name, ds.path, n_worlds=ds.n_worlds, seed=ds.seed, noise=ds.noise
+        )
+        check_vocabulary(evidence, worlds)
+        used = {a: v for a, v in evidence.items() if a in attributes}
+        ignored = sorted(set(evidence) - set(used))
+        reasoner = ctx.registries["reasoner"].build(cfg.reasoner)
+        reasoner.fit(worlds, attributes, np.random.default_rng(int(cfg.seed)))
+        ga: GraspAffordance = reasoner.predict(Labels.certain(used))
+        result = {
+            "reasoner": str(cfg.reasoner.name),
+            "features": str(cfg.features.name),
+            "evidence": used,
+            "ignored": ignored,
+            "dataset": source,
+            "n_worlds": len(worlds),
+            **result_of(ga, top_k),
+        }
+        write_atomic(Path(ctx.output_dir) / RESULT_FILE, json.dumps(result, indent=1))
+        if ctx.console is not None:
+            self._print(ctx.console, result)
+        return result
+
+    @staticmethod
+    def _print(console: Any, result: Mapping[str, Any]) -> None:
+        seen = ", ".join(f"{a}={v}" for a, v in result["evidence"].items()) or "(nothing observed)"
+        table = Table(title=f"GA_r from {result['reasoner']} ({result['features']}): {seen}")
+        for column, justify in (
+            ("#", "right"),
+            ("affordance", "left"),
+            ("region", "right"),
+            ("P(a, r)", "right"),
+            ("P(a)", "right"),
+        ):
+            table.add_column(column, justify=justify)  # type: ignore[arg-type]
+        marginals = result["affordances"]
+        for i, row in enumerate(result["ranked"], start=1):
+            table.add_row(
+                str(i),
+                row["affordance"],
+                str(row["region"]),
+                f"{row['p']:.3f}",
+                f"{marginals[row['affordance']]:.3f}",
+            )
+        console.print(table)
+        if result["ignored"]:
+            console.print(f"not in the feature set, ignored: {', '.join(result['ignored'])}")
+        if result["explanation"]:
+            why = Table(title="explanation: formulas that contributed most")
+            why.add_column("contribution", justify="right")
+            why.add_column("formula")
+            for item in result["explanation"]:
+                why.add_row(f"{item['contribution']:+.3f}", item["formula"])
+            console.print(why)
+        console.print(f"data: {result['dataset']} ({result['n_worlds']} worlds)")

@@ -12,7 +12,9 @@ from graspaff import hookspecs
 from graspaff.registry import GraspaffError, Registries, Registry
 
 
-def get_plugin_manager(extra: Iterable[object] = (), *, entry_points: bool = True) -> pluggy.PluginManager:
+def get_plugin_manager(
+    extra: Iterable[object] = (), *, entry_points: bool = True
+) -> pluggy.PluginManager:
     """A fresh plugin manager with graspaff's hookspecs and every installed plugin.
 
     Plugins are found through the ``graspaff`` entry-point group (the built-ins too);
@@ -52,7 +54,9 @@ def load_registries(pm: pluggy.PluginManager | None = None) -> Registries:
     return registries
 
 
-def _registrar(registry: Registry[Any], plugin: str) -> Callable[[str, Callable[[Any], Any], type], None]:
+def _registrar(
+    registry: Registry[Any], plugin: str
+) -> Callable[[str, Callable[[Any], Any], type], None]:
     def register(name: str, factory: Callable[[Any], Any], config: type) -> None:
         registry.register(name, factory, config, plugin=plugin)
 

@@ -49,11 +49,17 @@ class Implementation(Generic[T]):
         """Check ``node`` (without its ``name`` key) against the schema and build."""
         return self.factory(self.configure(node, **overrides))
 
-    def configure(self, node: Mapping[str, Any] | DictConfig | None = None, **overrides: Any) -> Any:
+    def configure(
+        self, node: Mapping[str, Any] | DictConfig | None = None, **overrides: Any
+    ) -> Any:
         """The schema dataclass instance for ``node``; a wrong key or type is a ConfigError."""
         values: dict[str, Any] = {}
         if node is not None:
-            plain = OmegaConf.to_container(node, resolve=True) if isinstance(node, DictConfig) else dict(node)
+            plain = (
+                OmegaConf.to_container(node, resolve=True)
+                if isinstance(node, DictConfig)
+                else dict(node)
+            )
             assert isinstance(plain, dict)
             values = {str(k): v for k, v in plain.items() if k != "name"}
         values.update(overrides)

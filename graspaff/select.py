@@ -29,12 +29,18 @@ class BestRegion:
     ) -> Selection | NoResult:
         columns = [j for j, r in enumerate(ga_r.regions) if r in set(available)]
         if not columns:
-            return NoResult("selectGrasp", "no_region",
-                            f"regions found {sorted(available)}, known to the KB {list(ga_r.regions)}")
+            return NoResult(
+                "selectGrasp",
+                "no_region",
+                f"regions found {sorted(available)}, known to the KB {list(ga_r.regions)}",
+            )
         if affordance is not None:
             if affordance not in ga_r.affordances:
-                return NoResult("selectGrasp", "unknown_affordance",
-                                f"{affordance!r}; the KB knows {', '.join(ga_r.affordances)}")
+                return NoResult(
+                    "selectGrasp",
+                    "unknown_affordance",
+                    f"{affordance!r}; the KB knows {', '.join(ga_r.affordances)}",
+                )
             rows = [ga_r.affordances.index(affordance)]
         else:
             rows = list(range(len(ga_r.affordances)))
@@ -43,4 +49,6 @@ class BestRegion:
         p = float(sub[i, j])
         if p < self.config.min_probability:
             return NoResult("selectGrasp", "improbable", f"best pair has p={p:.3f}")
-        return Selection(ga_r.affordances[rows[i]], ga_r.regions[columns[j]], p, affordance is not None)
+        return Selection(
+            ga_r.affordances[rows[i]], ga_r.regions[columns[j]], p, affordance is not None
+        )

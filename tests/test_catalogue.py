@@ -8,8 +8,24 @@ import pytest
 from graspaff.catalogue import AFFORDANCES, VOCABULARY, CatalogueError, load_catalogue
 from graspaff.registry import UnknownImplementation
 
-ROBOT_TEST = {"mug", "cup", "bowl", "bottle", "knife", "scissors", "stapler", "pen", "book",
-              "remote", "sponge", "brush", "ball", "box", "spatula", "screwdriver"}
+ROBOT_TEST = {
+    "mug",
+    "cup",
+    "bowl",
+    "bottle",
+    "knife",
+    "scissors",
+    "stapler",
+    "pen",
+    "book",
+    "remote",
+    "sponge",
+    "brush",
+    "ball",
+    "box",
+    "spatula",
+    "screwdriver",
+}
 
 
 def test_embedded_catalogue_has_the_30_classes_and_the_16_robot_test_ones() -> None:
@@ -37,10 +53,16 @@ def test_generated_worlds_are_reproducible_and_in_vocabulary() -> None:
         assert w.affordance in AFFORDANCES and w.region in {"1", "2", "3"}
     clean = cat.generate_worlds(300, np.random.default_rng(0), noise=0.0)
     for w in clean:
-        matching = [c for c in cat.values() if c.values(w.values["location"], w.values["material"],
-                                                        w.values["texture"]) == w.values]
-        assert any((w.affordance, int(w.region)) in {(a.name, a.region) for a in c.affordances_at(
-            w.values["location"])} for c in matching)
+        matching = [
+            c
+            for c in cat.values()
+            if c.values(w.values["location"], w.values["material"], w.values["texture"]) == w.values
+        ]
+        assert any(
+            (w.affordance, int(w.region))
+            in {(a.name, a.region) for a in c.affordances_at(w.values["location"])}
+            for c in matching
+        )
 
 
 @pytest.mark.parametrize(
@@ -51,7 +73,9 @@ def test_generated_worlds_are_reproducible_and_in_vocabulary() -> None:
         ("color: red\n  graspable: [1]", "unknown field"),
     ],
 )
-def test_malformed_catalogue_names_the_class_and_field(tmp_path: Path, patch: str, message: str) -> None:
+def test_malformed_catalogue_names_the_class_and_field(
+    tmp_path: Path, patch: str, message: str
+) -> None:
     good = """thing:
   shape: cube
   materials: [plastic]
@@ -64,9 +88,10 @@ def test_malformed_catalogue_names_the_class_and_field(tmp_path: Path, patch: st
   affordances: {to_stack: {region: 1}}
   robot_test: false
 """
-    bad = {"shape: cube": good.replace("shape: cube", "shape: blob"),
-           "graspable: [1]": good.replace("graspable: [1]", "graspable: [7]"),
-           }.get(patch, good.replace("graspable: [1]", patch))
+    bad = {
+        "shape: cube": good.replace("shape: cube", "shape: blob"),
+        "graspable: [1]": good.replace("graspable: [1]", "graspable: [7]"),
+    }.get(patch, good.replace("graspable: [1]", patch))
     path = tmp_path / "cat.yaml"
     path.write_text(bad)
     with pytest.raises(CatalogueError, match=message):

@@ -3,7 +3,6 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from graspaff.data import (
@@ -42,10 +41,11 @@ def test_malformed_worlds_name_the_line(text: str, message: str) -> None:
 def test_signature_split_keeps_test_signatures_unseen(ardon2019: Path) -> None:
     worlds = read_worlds(ardon2019 / "data.txt")
     for seed in range(5):
-        train, test = split_by_signature(worlds, 0.3, np.random.default_rng(seed))
+        train, test = split_by_signature(worlds, 0.3, seed)
         assert sorted(train + test) == list(range(len(worlds)))
         assert not {worlds[i].signature() for i in train} & {worlds[i].signature() for i in test}
-        assert 0.28 < len(test) / len(worlds) < 0.45
+        n_sigs = len({w.signature() for w in worlds})
+        assert len({worlds[i].signature() for i in test}) == round(0.3 * n_sigs + 0.4999)
 
 
 def test_import_checks_checksums_and_is_found_by_auto(
@@ -66,7 +66,9 @@ def test_import_checks_checksums_and_is_found_by_auto(
     assert not (tmp_path / "home" / "datasets" / "broken").exists()
 
 
-def test_named_dataset_that_is_not_imported(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_named_dataset_that_is_not_imported(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     monkeypatch.setenv("GRASPAFF_DATA", str(tmp_path))
     with pytest.raises(DatasetError, match="graspaff-data import"):
         resolve_worlds("mine")

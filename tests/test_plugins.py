@@ -44,7 +44,7 @@ def test_unknown_name_lists_available() -> None:
 
 def test_config_typo_and_wrong_type_fail_with_the_field() -> None:
     registries = load_registries(get_plugin_manager([ThirdParty()]))
-    with pytest.raises(ConfigError, match="greting.*its fields are: greeting, times"):
+    with pytest.raises(ConfigError, match=r"greting.*its fields are: greeting, times"):
         registries["select"].build({"name": "echo", "greting": "hi"})
     with pytest.raises(ConfigError, match="times"):
         registries["select"].build({"name": "echo", "times": "many"})
@@ -81,5 +81,7 @@ def test_a_plugin_that_fails_to_import_is_named(monkeypatch: pytest.MonkeyPatch)
         return [*found, broken] if kwargs.get("group") == "graspaff" else found
 
     monkeypatch.setattr(importlib.metadata, "entry_points", entry_points)
-    with pytest.raises(GraspaffError, match="plugin 'broken' .*graspaff_no_such_module.* failed to load"):
+    with pytest.raises(
+        GraspaffError, match=r"plugin 'broken' .*graspaff_no_such_module.* failed to load"
+    ):
         get_plugin_manager()

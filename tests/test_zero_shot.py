@@ -52,7 +52,7 @@ def location_worlds(n: int, seed: int) -> list[World]:
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_no_test_signature_is_in_training(seed) -> None:
     worlds = read_worlds(SHARED / "data.txt") if SHARED.exists() else embedded_worlds(400, 0, 0.1)
-    train, test = split_by_signature(worlds, 0.3, np.random.default_rng(seed))
+    train, test = split_by_signature(worlds, 0.3, seed)
     assert sorted(train + test) == list(range(len(worlds)))
     train_sigs = {worlds[i].signature() for i in train}
     assert not train_sigs & {worlds[i].signature() for i in test}

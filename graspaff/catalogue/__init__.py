@@ -21,19 +21,40 @@ VOCABULARY: Mapping[str, tuple[str, ...]] = {
     "texture": ("smooth", "bumpy", "slippery", "grainy", "fluffy"),
     "category": ("work_tool", "cleaning_tool", "crockery", "cooking_tool", "electronics"),
     "location": (
-        "office", "kitchen", "diningroom", "bedroom", "bathroom", "livingroom", "closet",
+        "office",
+        "kitchen",
+        "diningroom",
+        "bedroom",
+        "bathroom",
+        "livingroom",
+        "closet",
     ),
 }
 AFFORDANCES: tuple[str, ...] = (
-    "to_clean", "to_clip", "to_contain", "to_cut", "to_hand_over", "to_pour", "to_read",
-    "to_screw", "to_shake", "to_shape", "to_squeeze", "to_stack", "to_write",
+    "to_clean",
+    "to_clip",
+    "to_contain",
+    "to_cut",
+    "to_hand_over",
+    "to_pour",
+    "to_read",
+    "to_screw",
+    "to_shake",
+    "to_shape",
+    "to_squeeze",
+    "to_stack",
+    "to_write",
 )
 REGIONS: tuple[int, ...] = (1, 2, 3)
 
 #: Scene config names (``+scene=dining_room``) and the dataset's location constants.
 SCENE_LOCATIONS: Mapping[str, str] = {
-    "office": "office", "kitchen": "kitchen", "dining_room": "diningroom",
-    "bedroom": "bedroom", "bathroom": "bathroom", "living_room": "livingroom",
+    "office": "office",
+    "kitchen": "kitchen",
+    "dining_room": "diningroom",
+    "bedroom": "bedroom",
+    "bathroom": "bathroom",
+    "living_room": "livingroom",
     "closet": "closet",
 }
 
@@ -69,7 +90,9 @@ class ObjectClass:
         """The affordances this class has where it is found at ``location``."""
         return tuple(a for a in self.affordances if location in a.locations)
 
-    def values(self, location: str, material: str | None = None, texture: str | None = None) -> dict[str, str]:
+    def values(
+        self, location: str, material: str | None = None, texture: str | None = None
+    ) -> dict[str, str]:
         """Attribute values of an instance (its most common material and texture by default)."""
         return {
             "shape": self.shape,
@@ -158,11 +181,21 @@ def _parse_class(source: str, name: str, spec: Any) -> ObjectClass:
     if not isinstance(spec, dict):
         raise CatalogueError(f"{where}: expected a mapping of fields")
     expected = {
-        "shape", "materials", "textures", "category", "locations", "size_m", "regions",
-        "graspable", "affordances", "robot_test",
+        "shape",
+        "materials",
+        "textures",
+        "category",
+        "locations",
+        "size_m",
+        "regions",
+        "graspable",
+        "affordances",
+        "robot_test",
     }
     if unknown := set(spec) - expected:
-        raise CatalogueError(f"{where}: unknown field(s) {sorted(unknown)}; expected {sorted(expected)}")
+        raise CatalogueError(
+            f"{where}: unknown field(s) {sorted(unknown)}; expected {sorted(expected)}"
+        )
     if missing := expected - set(spec):
         raise CatalogueError(f"{where}: missing field(s) {sorted(missing)}")
 
@@ -193,9 +226,13 @@ def _parse_class(source: str, name: str, spec: Any) -> ObjectClass:
         region = int(aff["region"])
         if region not in REGIONS:
             raise CatalogueError(f"{where}: affordance {aff_name!r} has region {region}")
-        aff_locations = tuple(vocab("affordances", "location", v) for v in aff.get("locations", locations))
+        aff_locations = tuple(
+            vocab("affordances", "location", v) for v in aff.get("locations", locations)
+        )
         if not set(aff_locations) <= set(locations):
-            raise CatalogueError(f"{where}: affordance {aff_name!r} lists a location the class is not found in")
+            raise CatalogueError(
+                f"{where}: affordance {aff_name!r} lists a location the class is not found in"
+            )
         affordances.append(Affordance(aff_name, region, aff_locations))
     size = tuple(float(v) for v in spec["size_m"])
     if len(size) != 3 or min(size) <= 0:

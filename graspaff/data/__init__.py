@@ -13,6 +13,7 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 
 import numpy as np
+from sklearn.model_selection import GroupShuffleSplit
 
 from graspaff.catalogue import load_catalogue
 from graspaff.registry import GraspaffError
@@ -30,10 +31,18 @@ PREDICATES: dict[str, str] = {
 }
 ATTRIBUTE_OF = {p: a for a, p in PREDICATES.items()}
 #: The authors' files, as ``graspaff-data import`` expects them.
-DATASET_FILES = ("data.txt", "predicate.txt", "formula.txt", "learnt_mln.mln",
-                 "inference_data.txt", "query.txt")
+DATASET_FILES = (
+    "data.txt",
+    "predicate.txt",
+    "formula.txt",
+    "learnt_mln.mln",
+    "inference_data.txt",
+    "query.txt",
+)
 
-_ATOM = re.compile(r"^\s*(?P<pred>[A-Za-z_]\w*)\s*\(\s*(?P<obj>[^,()]+?)\s*,\s*(?P<val>[^,()]+?)\s*\)\s*$")
+_ATOM = re.compile(
+    r"^\s*(?P<pred>[A-Za-z_]\w*)\s*\(\s*(?P<obj>[^,()]+?)\s*,\s*(?P<val>[^,()]+?)\s*\)\s*$"
+)
 
 
 class DatasetError(GraspaffError):
@@ -71,11 +80,14 @@ def parse_worlds(text: str, source: str = "<worlds>") -> list[World]:
             continue
         match = _ATOM.match(line)
         if match is None:
-            raise DatasetError(f"{source}:{line_no}: expected an atom like hasShape(x,cube), got {line!r}")
+            raise DatasetError(
+                f"{source}:{line_no}: expected an atom like hasShape(x,cube), got {line!r}"
+            )
         pred, value = match["pred"], match["val"]
         if pred not in ATTRIBUTE_OF:
             raise DatasetError(
-                f"{source}:{line_no}: unknown predicate {pred!r}; expected one of {sorted(ATTRIBUTE_OF)}"
+                f"{source}:{line_no}: unknown predicate {pred!r}; "
+                f"expected one of {sorted(ATTRIBUTE_OF)}"
             )
         attribute = ATTRIBUTE_OF[pred]
         if attribute in current:
@@ -141,7 +153,9 @@ def _checksums(folder: Path) -> dict[str, str]:
     return expected
 
 
-def import_dataset(source: str | Path, name: str = "ardon2019", *, home: Path | None = None) -> Path:
+def import_dataset(
+    source: str | Path, name: str = "ardon2019", *, home: Path | None = None
+) -> Path:
     """Copy the authors' dataset from a folder (or a URL of one) into the data home, after
     checking every file against its ``SHA256SUMS``.  Returns the stored folder."""
     target = (home or data_home()) / "datasets" / name
@@ -152,7 +166,7 @@ def import_dataset(source: str | Path, name: str = "ardon2019", *, home: Path | 
             if re.match(r"^[a-z]+://", src):
                 url = src.rstrip("/") + "/" + fname
                 try:
-                    with urllib.request.urlopen(url, timeout=30) as response:  # noqa: S310
+                    with urllib.request.urlopen(url, timeout=30) as response:
                         (staging / fname).write_bytes(response.read())
                 except OSError as exc:
                     raise DatasetError(f"{url}: cannot fetch ({exc})") from None
@@ -164,7 +178,9 @@ def import_dataset(source: str | Path, name: str = "ardon2019", *, home: Path | 
         for fname, digest in _checksums(staging).items():
             got = hashlib.sha256((staging / fname).read_bytes()).hexdigest()
             if got != digest:
-                raise DatasetError(f"{src}/{fname}: checksum {got[:12]}… does not match SHA256SUMS {digest[:12]}…")
+                raise DatasetError(
+                    f"{src}/{fname}: checksum {got[:12]}… does not match SHA256SUMS {digest[:12]}…"
+                )
         read_worlds(staging / "data.txt")
         target.parent.mkdir(parents=True, exist_ok=True)
         partial = target.with_name(f".{name}.partial")
@@ -181,8 +197,14 @@ def embedded_worlds(n: int, seed: int, noise: float) -> list[World]:
     return load_catalogue().generate_worlds(n, np.random.default_rng(seed), noise=noise)
 
 
-def resolve_worlds(name: str = "auto", path: str | None = None, *, n_worlds: int = 1000,
-                   seed: int = 0, noise: float = 0.1) -> tuple[list[World], str]:
+def resolve_worlds(
+    name: str = "auto",
+    path: str | None = None,
+    *,
+    n_worlds: int = 1000,
+    seed: int = 0,
+    noise: float = 0.1,
+) -> tuple[list[World], str]:
     """The worlds a run learns from and a description of where they came from."""
     if path:
         p = Path(path).expanduser()
@@ -191,31 +213,26 @@ def resolve_worlds(name: str = "auto", path: str | None = None, *, n_worlds: int
     imported = data_home() / "datasets" / ("ardon2019" if name == "auto" else name)
     if name not in ("auto", "embedded"):
         if not imported.exists():
-            raise DatasetError(f"dataset {name!r} is not imported (looked in {imported}); "
-                               "run `graspaff-data import PATH`")
+            raise DatasetError(
+                f"dataset {name!r} is not imported (looked in {imported}); "
+                "run `graspaff-data import PATH`"
+            )
         return read_worlds(imported / "data.txt"), str(imported)
     if name == "auto" and (imported / "data.txt").exists():
         return read_worlds(imported / "data.txt"), str(imported)
-    return embedded_worlds(n_worlds, seed, noise), f"embedded catalogue ({n_worlds} worlds, seed {seed})"
+    return embedded_worlds(
+        n_worlds, seed, noise
+    ), f"embedded catalogue ({n_worlds} worlds, seed {seed})"
 
 
 def split_by_signature(
-    worlds: Sequence[World], test_fraction: float, rng: np.random.Generator
+    worlds: Sequence[World], test_fraction: float, seed: int
 ) -> tuple[list[int], list[int]]:
     """Indices of a train/test split where no test object signature (shape, material,
-    texture, category) appears in training.  Signatures are taken in random order into the
-    test side until it holds ``test_fraction`` of the worlds."""
-    counts: dict[tuple[str, str, str, str], int] = {}
-    for w in worlds:
-        counts[w.signature()] = counts.get(w.signature(), 0) + 1
-    signatures = sorted(counts)
-    test_sigs: set[tuple[str, str, str, str]] = set()
-    n_test = 0
-    for i in rng.permutation(len(signatures)):
-        if n_test >= test_fraction * len(worlds):
-            break
-        test_sigs.add(signatures[i])
-        n_test += counts[signatures[i]]
-    train = [i for i, w in enumerate(worlds) if w.signature() not in test_sigs]
-    test = [i for i, w in enumerate(worlds) if w.signature() in test_sigs]
-    return train, test
+    texture, category) appears in training: ``test_fraction`` of the distinct signatures go to
+    the test side.  The split is scikit-learn's ``GroupShuffleSplit(test_size=test_fraction,
+    random_state=seed)`` over the signatures, so other tools can reproduce it exactly."""
+    groups = ["|".join(w.signature()) for w in worlds]
+    splitter = GroupShuffleSplit(n_splits=1, test_size=test_fraction, random_state=seed)
+    train, test = next(splitter.split(np.zeros(len(worlds)), groups=groups))
+    return sorted(int(i) for i in train), sorted(int(i) for i in test)

@@ -11,7 +11,9 @@ from graspaff.data import DatasetError, embedded_worlds, format_worlds, import_d
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="graspaff-data", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
-    imp = sub.add_parser("import", help="check a dataset folder (or URL) and store it in the data home")
+    imp = sub.add_parser(
+        "import", help="check a dataset folder (or URL) and store it in the data home"
+    )
     imp.add_argument("source", help="folder or URL holding data.txt, ... and SHA256SUMS")
     imp.add_argument("--name", default="ardon2019")
     emb = sub.add_parser("embedded", help="write the embedded catalogue's worlds as a pracmln .db")

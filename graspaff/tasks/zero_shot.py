@@ -3,8 +3,8 @@
 Protocol, for every seed in ``cfg.seeds``:
 
 1. split the worlds 70/30 by object signature (shape, material, texture, category) with
-   :func:`graspaff.data.split_by_signature` and ``np.random.default_rng(seed)``, so that no
-   test signature appears in training;
+   :func:`graspaff.data.split_by_signature` (scikit-learn's ``GroupShuffleSplit`` over
+   signatures, ``random_state=seed``), so that no test signature appears in training;
 2. fit the reasoner on the training worlds, seeing only ``cfg.features.attributes``, with
    ``np.random.default_rng(seed)`` as its rng;
 3. score every test world: P(affordance | its attributes) for every affordance the reasoner
@@ -48,7 +48,7 @@ CSV_FILE = "zero_shot.csv"
 
 @dataclass
 class ZeroShotConfig:
-    """``task=zero_shot``.  ``test_fraction``: share of worlds whose signatures go to test."""
+    """``task=zero_shot``.  ``test_fraction``: share of the signatures that go to test."""
 
     test_fraction: float = 0.3
     resume: bool = True
@@ -79,7 +79,7 @@ def evaluate_seed(
     test_fraction: float = 0.3,
 ) -> dict[str, Any]:
     """One seed of the protocol: split, fit, score; returns the seed's record."""
-    train_idx, test_idx = split_by_signature(worlds, test_fraction, np.random.default_rng(seed))
+    train_idx, test_idx = split_by_signature(worlds, test_fraction, seed)
     train = [worlds[i] for i in train_idx]
     test = [worlds[i] for i in test_idx]
     reasoner = make()

@@ -28,10 +28,14 @@ class NaiveBayes:
     def __init__(self, config: NaiveBayesConfig) -> None:
         self.config = config
 
-    def fit(self, worlds: Sequence[World], attributes: Sequence[str], rng: np.random.Generator) -> None:
+    def fit(
+        self, worlds: Sequence[World], attributes: Sequence[str], rng: np.random.Generator
+    ) -> None:
         del rng  # deterministic
         self.attributes = ["category"] if self.config.category_only else list(attributes)
-        kept = [w for w in worlds if w.region.isdigit()]  # drop the data's noisy regions (3-2, -1, 23)
+        kept = [
+            w for w in worlds if w.region.isdigit()
+        ]  # drop the data's noisy regions (3-2, -1, 23)
         if not kept:
             raise ValueError("naive_bayes: no world with a region 1-3 to learn from")
         self.affordances = tuple(sorted({w.affordance for w in kept}))
@@ -39,7 +43,9 @@ class NaiveBayes:
         self.values = {a: sorted({w.values[a] for w in kept}) for a in self.attributes}
         shape = (len(self.affordances), len(self.regions))
         joint = np.full(shape, self.config.alpha)
-        self.likelihood = {a: np.full((*shape, len(v)), self.config.alpha) for a, v in self.values.items()}
+        self.likelihood = {
+            a: np.full((*shape, len(v)), self.config.alpha) for a, v in self.values.items()
+        }
         for w in kept:
             i, j = self.affordances.index(w.affordance), self.regions.index(int(w.region))
             joint[i, j] += 1

@@ -7,11 +7,25 @@ from graspaff.types import Labels, World
 
 
 def worlds() -> list[World]:
-    mug = {"shape": "cylinder", "material": "glass", "texture": "smooth", "category": "crockery",
-           "location": "kitchen"}
-    pen = {"shape": "elongated", "material": "plastic", "texture": "smooth",
-           "category": "work_tool", "location": "office"}
-    return [World(mug, "to_pour", "3")] * 8 + [World(pen, "to_write", "1")] * 8 + [World(pen, "to_write", "3-2")]
+    mug = {
+        "shape": "cylinder",
+        "material": "glass",
+        "texture": "smooth",
+        "category": "crockery",
+        "location": "kitchen",
+    }
+    pen = {
+        "shape": "elongated",
+        "material": "plastic",
+        "texture": "smooth",
+        "category": "work_tool",
+        "location": "office",
+    }
+    return (
+        [World(mug, "to_pour", "3")] * 8
+        + [World(pen, "to_write", "1")] * 8
+        + [World(pen, "to_write", "3-2")]
+    )
 
 
 def test_installed_plugin_is_found_through_its_entry_point() -> None:
@@ -21,8 +35,12 @@ def test_installed_plugin_is_found_through_its_entry_point() -> None:
 
 def test_learns_which_region_serves_which_affordance() -> None:
     kb = load_registries()["reasoner"].build({"name": "naive_bayes"})
-    kb.fit(worlds(), ["shape", "material", "texture", "category", "location"], np.random.default_rng(0))
-    ga = kb.predict(Labels.certain({"shape": "cylinder", "category": "crockery", "location": "kitchen"}))
+    kb.fit(
+        worlds(), ["shape", "material", "texture", "category", "location"], np.random.default_rng(0)
+    )
+    ga = kb.predict(
+        Labels.certain({"shape": "cylinder", "category": "crockery", "location": "kitchen"})
+    )
     assert ga.ranked()[0][:2] == ("to_pour", 3)
     assert np.isclose(ga.p.sum(), 1.0) and np.allclose(ga.p_affordance, ga.p.sum(axis=1))
     assert ga.regions == (1, 3)  # the noisy "3-2" is dropped

@@ -1,0 +1,100 @@
+"""Command line: ``graspaff-mln learn …`` and ``graspaff-mln query …`` (see ``--help``)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from .compiled import compile_mln, split_queries
+from .database import Database, read_databases
+from .errors import MLNError
+from .learn import learn
+from .model import MLN
+
+__all__ = ["main"]
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="graspaff-mln", description="Markov logic networks (pracmln formats)."
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument(
+        "--mln", action="append", required=True, help=".mln file; repeat to concatenate files"
+    )
+    common.add_argument(
+        "--db",
+        action="append",
+        required=True,
+        help=".db file (worlds separated by ---); repeatable",
+    )
+    common.add_argument("--grammar", default="prac", choices=["prac", "standard"], type=str.lower)
+    lp = sub.add_parser("learn", parents=[common], help="learn weights by PLL/BPLL")
+    lp.add_argument("-o", "--output", required=True, help="where to write the learnt .mln")
+    lp.add_argument("--method", default="bpll", choices=["pll", "bpll"])
+    lp.add_argument(
+        "--prior-sigma", type=float, default=None, help="std of a zero-mean Gaussian prior"
+    )
+    lp.add_argument("--maxiter", type=int, default=500)
+    qp = sub.add_parser("query", parents=[common], help="marginal probabilities given evidence")
+    qp.add_argument(
+        "--queries", required=True, help='comma-separated: predicates or formulas, e.g. "p,q(x,?y)"'
+    )
+    qp.add_argument("--method", default="exact", choices=["exact", "gibbs", "mcsat"])
+    qp.add_argument("--seed", type=int, default=0)
+    qp.add_argument("--samples", type=int, default=1000)
+    qp.add_argument("--burn-in", type=int, default=100)
+    qp.add_argument("--chains", type=int, default=4)
+    qp.add_argument(
+        "--open-world", action="store_true", help="no closed-world assumption for non-query atoms"
+    )
+    qp.add_argument("--json", action="store_true", help='print {"results": {...}}')
+    return parser
+
+
+def _run(args: argparse.Namespace) -> int:
+    mln = MLN.from_file(args.mln, grammar=args.grammar)
+    dbs: list[Database] = [db for path in args.db for db in read_databases(Path(path), mln)]
+    if args.command == "learn":
+        learn(
+            mln, dbs, method=args.method, prior_sigma=args.prior_sigma, maxiter=args.maxiter
+        ).write(args.output)
+        return 0
+    if len(dbs) != 1:
+        raise MLNError(f"query needs exactly one evidence world, got {len(dbs)}")
+    model = compile_mln(mln, databases=dbs)
+    results = model.query(
+        dbs[0],
+        split_queries(args.queries),
+        method=args.method,
+        seed=args.seed,
+        samples=args.samples,
+        burn_in=args.burn_in,
+        chains=args.chains,
+        closed_world=not args.open_world,
+    )
+    if args.json:
+        print(json.dumps({"results": results}, indent=2))
+    else:
+        width = max((len(k) for k in results), default=0)
+        for name, p in results.items():
+            print(f"{name:<{width}}  {p:.6f}")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point; errors print one line to stderr and return exit status 2."""
+    args = _parser().parse_args(argv)
+    try:
+        return _run(args)
+    except (MLNError, OSError) as exc:
+        print(f"graspaff-mln: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

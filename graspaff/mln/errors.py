@@ -1,0 +1,32 @@
+"""Error types of the MLN engine; all engine failures derive from :class:`MLNError`."""
+
+from __future__ import annotations
+
+
+class MLNError(Exception):
+    """Base class of all errors raised by :mod:`graspaff.mln`."""
+
+
+class MLNSyntaxError(MLNError):
+    """Malformed ``.mln``/``.db`` text: names the source, line, column and what was expected."""
+
+    def __init__(
+        self, source: str, line: int, column: int, expected: str, found: str | None = None
+    ) -> None:
+        self.source = source
+        self.line = line
+        self.column = column
+        self.expected = expected
+        self.found = found
+        where = f"{source}:{line}:{column}"
+        tail = f", found {found!r}" if found is not None else ""
+        super().__init__(f"{where}: expected {expected}{tail}")
+
+
+class MLNEvidenceError(MLNError):
+    """Evidence that does not fit the model (unknown predicate/constant, broken functional
+    constraint)."""
+
+
+class MLNInferenceError(MLNError):
+    """Inference that cannot be carried out (contradictory evidence, too large for exact)."""

@@ -1,0 +1,568 @@
+"""Lexer and parsers for pracmln/Alchemy ``.mln`` and ``.db`` text (PRACGrammar and
+StandardGrammar).
+
+Weights are arithmetic expressions evaluated by a tiny recursive-descent parser (never ``eval``).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from .errors import MLNError, MLNSyntaxError
+from .logic import (
+    And,
+    Atom,
+    Const,
+    Equal,
+    Exists,
+    Formula,
+    Iff,
+    Implies,
+    Node,
+    Not,
+    Or,
+    Predicate,
+    Term,
+    Var,
+    atoms_of,
+)
+
+__all__ = [
+    "GRAMMARS",
+    "ParsedDatabase",
+    "ParsedMLN",
+    "normalise_grammar",
+    "parse_databases_text",
+    "parse_formula",
+    "parse_mln_text",
+    "parse_weight",
+]
+
+GRAMMARS = ("PRAC", "Standard")
+
+_IDENT = r"[A-Za-z0-9_'\-]+(?:\.[A-Za-z0-9_'\-]+)*"
+_TOKEN = re.compile(
+    r"(?P<ws>\s+)|(?P<iff><=>)|(?P<implies>=>)|(?P<neq>=/=)|(?P<eq>=)"
+    r"|(?P<lparen>\()|(?P<rparen>\))|(?P<comma>,)|(?P<bang>!)|(?P<caret>\^)"
+    r"|(?P<plus>\+)|(?P<star>\*)"
+    rf"|(?P<var>\?{_IDENT})|(?P<string>\"[^\"\n]*\")|(?P<ident>{_IDENT})|(?P<dot>\.)"
+)
+_DESCR = {
+    "iff": "'<=>'",
+    "implies": "'=>'",
+    "neq": "'=/='",
+    "eq": "'='",
+    "lparen": "'('",
+    "rparen": "')'",
+    "comma": "','",
+    "bang": "'!'",
+    "caret": "'^'",
+    "plus": "'+'",
+    "star": "'*'",
+    "dot": "'.'",
+    "end": "end of line",
+}
+
+
+def normalise_grammar(grammar: str) -> str:
+    """Map ``"prac"``/``"PRACGrammar"``/``"standard"`` … to ``"PRAC"`` or ``"Standard"``."""
+    key = grammar.lower().removesuffix("grammar")
+    if key == "prac":
+        return "PRAC"
+    if key == "standard":
+        return "Standard"
+    raise MLNError(f"unknown grammar {grammar!r}; use 'PRAC' or 'Standard'")
+
+
+@dataclass(frozen=True, slots=True)
+class _Tok:
+    kind: str
+    text: str
+    col: int
+
+
+class _Parser:
+    """Recursive-descent parser for one formula or ground atom on one line."""
+
+    def __init__(self, text: str, grammar: str, source: str, line: int, col0: int = 1) -> None:
+        self.grammar = grammar
+        self.source = source
+        self.line = line
+        self.toks: list[_Tok] = []
+        pos = 0
+        while pos < len(text):
+            m = _TOKEN.match(text, pos)
+            if m is None:
+                raise MLNSyntaxError(source, line, col0 + pos, "a formula token", text[pos])
+            kind = m.lastgroup or ""
+            if kind != "ws":
+                self.toks.append(_Tok(kind, m.group(), col0 + pos))
+            pos = m.end()
+        self.toks.append(_Tok("end", "", col0 + len(text)))
+        self.i = 0
+
+    # -- helpers -----------------------------------------------------------------------------
+    def peek(self, k: int = 0) -> _Tok:
+        return self.toks[min(self.i + k, len(self.toks) - 1)]
+
+    def fail(self, expected: str) -> MLNSyntaxError:
+        tok = self.peek()
+        return MLNSyntaxError(self.source, self.line, tok.col, expected, tok.text or "end of line")
+
+    def take(self, kind: str, expected: str | None = None) -> _Tok:
+        tok = self.peek()
+        if tok.kind != kind:
+            raise self.fail(expected or _DESCR.get(kind, kind))
+        self.i += 1
+        return tok
+
+    def is_or(self) -> bool:
+        tok = self.peek()
+        return tok.kind == "ident" and tok.text == "v"
+
+    # -- terms -------------------------------------------------------------------------------
+    def variable_name(self) -> str:
+        tok = self.peek()
+        if self.grammar == "PRAC" and tok.kind == "var":
+            self.i += 1
+            return tok.text[1:]
+        if self.grammar == "Standard" and tok.kind == "ident" and tok.text[0].islower():
+            self.i += 1
+            return tok.text
+        raise self.fail("a variable")
+
+    def term(self, ground: bool) -> Term:
+        tok = self.peek()
+        if tok.kind == "plus" and not ground:
+            self.i += 1
+            return Var(self.variable_name(), plus=True)
+        if tok.kind == "var":
+            if ground or self.grammar != "PRAC":
+                raise self.fail("a constant" if ground else "a term")
+            self.i += 1
+            return Var(tok.text[1:])
+        if tok.kind == "string":
+            self.i += 1
+            return Const(tok.text)
+        if tok.kind == "ident":
+            self.i += 1
+            if not ground and self.grammar == "Standard" and tok.text[0].islower():
+                return Var(tok.text)
+            return Const(tok.text)
+        raise self.fail("a constant" if ground else "a term")
+
+    def atom(self, ground: bool) -> Atom:
+        name = self.take("ident", "a predicate name").text
+        self.take("lparen")
+        args = [self.term(ground)]
+        while self.peek().kind == "comma":
+            self.i += 1
+            args.append(self.term(ground))
+        self.take("rparen", "',' or ')'")
+        return Atom(name, tuple(args))
+
+    # -- formulas ----------------------------------------------------------------------------
+    def formula(self) -> Node:
+        left = self.implies()
+        while self.peek().kind == "iff":
+            self.i += 1
+            left = Iff(left, self.implies())
+        return left
+
+    def implies(self) -> Node:
+        left = self.disj()
+        if self.peek().kind == "implies":
+            self.i += 1
+            return Implies(left, self.implies())
+        return left
+
+    def disj(self) -> Node:
+        parts = [self.conj()]
+        while self.is_or():
+            self.i += 1
+            parts.append(self.conj())
+        return parts[0] if len(parts) == 1 else Or(tuple(parts))
+
+    def conj(self) -> Node:
+        parts = [self.unary()]
+        while self.peek().kind == "caret":
+            self.i += 1
+            parts.append(self.unary())
+        return parts[0] if len(parts) == 1 else And(tuple(parts))
+
+    def unary(self) -> Node:
+        tok = self.peek()
+        if tok.kind == "bang":
+            self.i += 1
+            return Not(self.unary())
+        if tok.kind == "ident" and tok.text in ("EXIST", "EXISTS"):
+            self.i += 1
+            names = [self.variable_name()]
+            while self.peek().kind == "comma":
+                self.i += 1
+                names.append(self.variable_name())
+            return Exists(tuple(names), self.unary())
+        return self.primary()
+
+    def primary(self) -> Node:
+        tok = self.peek()
+        if tok.kind == "lparen":
+            self.i += 1
+            inner = self.formula()
+            self.take("rparen", "')' or a connective")
+            return inner
+        if tok.kind == "star":
+            self.i += 1
+            a = self.atom(False)
+            return Atom(a.pred, a.args, star=True)
+        if tok.kind == "ident" and self.peek(1).kind == "lparen":
+            return self.atom(False)
+        if tok.kind in ("ident", "var", "string", "plus"):
+            left = self.term(False)
+            op = self.peek().kind
+            if op not in ("eq", "neq"):
+                raise self.fail("'(' of an atom, '=' or '=/='")
+            self.i += 1
+            eq = Equal(left, self.term(False))
+            return eq if op == "eq" else Not(eq)
+        raise self.fail("an atom, '!', '(' or EXIST")
+
+    def end(self) -> bool:
+        """Consume the end of line; returns whether a hard-formula ``.`` preceded it."""
+        hard = self.peek().kind == "dot"
+        if hard:
+            self.i += 1
+        if self.peek().kind != "end":
+            raise self.fail("a connective or end of line")
+        return hard
+
+
+def parse_formula(
+    text: str, grammar: str = "PRAC", source: str = "<string>", line: int = 1
+) -> Node:
+    """Parse one formula (no weight, no trailing ``.``)."""
+    parser = _Parser(text, normalise_grammar(grammar), source, line)
+    node = parser.formula()
+    if parser.peek().kind != "end":
+        raise parser.fail("a connective or end of line")
+    return node
+
+
+# -- weight expressions ----------------------------------------------------------------------
+
+_FUNCS: dict[str, Callable[..., float]] = {
+    "log": math.log,
+    "ln": math.log,
+    "log10": math.log10,
+    "log2": math.log2,
+    "exp": math.exp,
+    "sqrt": math.sqrt,
+    "abs": abs,
+    "min": min,
+    "max": max,
+    "pow": math.pow,
+    "logx": lambda x: -100.0 if x == 0 else math.log(x),
+}
+_NAMES = {"pi": math.pi, "e": math.e, "inf": math.inf, "infinity": math.inf}
+_EXPR_TOKEN = re.compile(
+    r"\s*(?:(\d+\.?\d*(?:[eE][+-]?\d+)?|\.\d+(?:[eE][+-]?\d+)?)|([A-Za-z_]\w*)|(\*\*|[-+*/^(),]))"
+)
+
+
+class _ExprError(Exception):
+    pass
+
+
+def parse_weight(text: str) -> float:
+    """Evaluate a numeric weight expression (``log(0.67)``, ``-2.5*3``, ``1/3``, ``inf``)."""
+    toks: list[tuple[str, str]] = []
+    pos = 0
+    stripped = text.rstrip()
+    while pos < len(stripped):
+        m = _EXPR_TOKEN.match(stripped, pos)
+        if m is None:
+            raise _ExprError(text)
+        num, name, op = m.groups()
+        toks.append(("num", num) if num else ("name", name) if name else ("op", op))
+        pos = m.end()
+    toks.append(("end", ""))
+    i = 0
+
+    def peek() -> tuple[str, str]:
+        return toks[i]
+
+    def eat(op: str) -> bool:
+        nonlocal i
+        if toks[i] == ("op", op):
+            i += 1
+            return True
+        return False
+
+    def expr() -> float:
+        value = term()
+        while True:
+            if eat("+"):
+                value += term()
+            elif eat("-"):
+                value -= term()
+            else:
+                return value
+
+    def term() -> float:
+        value = unary()
+        while True:
+            if eat("*"):
+                value *= unary()
+            elif eat("/"):
+                value /= unary()
+            else:
+                return value
+
+    def unary() -> float:
+        if eat("-"):
+            return -unary()
+        if eat("+"):
+            return unary()
+        return power()
+
+    def power() -> float:
+        base = primary()
+        if eat("**") or eat("^"):
+            return float(base ** unary())
+        return base
+
+    def primary() -> float:
+        nonlocal i
+        kind, tok = peek()
+        if kind == "num":
+            i += 1
+            return float(tok)
+        if eat("("):
+            value = expr()
+            if not eat(")"):
+                raise _ExprError(text)
+            return value
+        if kind == "name":
+            i += 1
+            if eat("("):
+                fn = _FUNCS.get(tok)
+                if fn is None:
+                    raise _ExprError(text)
+                args = [expr()]
+                while eat(","):
+                    args.append(expr())
+                if not eat(")"):
+                    raise _ExprError(text)
+                return float(fn(*args))
+            if tok in _NAMES:
+                return _NAMES[tok]
+        raise _ExprError(text)
+
+    try:
+        value = expr()
+    except (ArithmeticError, ValueError, TypeError) as exc:
+        raise _ExprError(text) from exc
+    if peek()[0] != "end" or math.isnan(value):
+        raise _ExprError(text)
+    return value
+
+
+def _try_weight(token: str) -> float | None:
+    try:
+        return parse_weight(token)
+    except _ExprError:
+        return None
+
+
+# -- files -----------------------------------------------------------------------------------
+
+_BLOCK_COMMENT = re.compile(r"/\*.*?\*/", re.S)
+_DOMAIN_DECL = re.compile(r"^([A-Za-z_][\w\-']*)\s*=\s*\{(.*)\}\s*$")
+_PRED_DECL = re.compile(r"^([A-Za-z_][\w\-']*)\s*\(([^()]*)\)\s*$")
+_DECL_ARG = re.compile(r"^([A-Za-z_][\w\-']*)\s*([!?]?)$")
+_CONST = re.compile(rf"^(?:{_IDENT}|\"[^\"\n]*\")$")
+_UNIQUE = re.compile(r"^#unique\s*\{(.*)\}\s*$")
+
+
+def _lines(text: str) -> list[tuple[int, str]]:
+    """Comment-free, stripped, non-empty lines with their 1-based numbers."""
+    text = _BLOCK_COMMENT.sub(lambda m: "\n" * m.group().count("\n"), text.replace("\r", ""))
+    out = []
+    for number, raw in enumerate(text.split("\n"), start=1):
+        line = raw.split("//", 1)[0].strip()
+        if line:
+            out.append((number, line))
+    return out
+
+
+def _split_first(line: str) -> tuple[str, str]:
+    parts = line.split(None, 1)
+    return parts[0], (parts[1] if len(parts) > 1 else "")
+
+
+def _domain_values(body: str, source: str, line: int) -> list[str]:
+    values = [v.strip() for v in body.split(",")] if body.strip() else []
+    for v in values:
+        if not _CONST.match(v):
+            raise MLNSyntaxError(source, line, 1, "a comma-separated list of constants", v)
+    return values
+
+
+def _predicate_decl(line: str, source: str, number: int) -> Predicate | None:
+    m = _PRED_DECL.match(line)
+    if m is None:
+        return None
+    domains: list[str] = []
+    functional: int | None = None
+    soft = False
+    for i, arg in enumerate(a.strip() for a in m.group(2).split(",")):
+        am = _DECL_ARG.match(arg)
+        if am is None:
+            return None
+        domains.append(am.group(1))
+        if am.group(2):
+            if functional is not None:
+                raise MLNSyntaxError(
+                    source, number, 1, "at most one functional ('!'/'?') argument", arg
+                )
+            functional, soft = i, am.group(2) == "?"
+    return Predicate(m.group(1), tuple(domains), functional, soft)
+
+
+@dataclass
+class ParsedMLN:
+    predicates: list[Predicate] = field(default_factory=list)
+    domains: dict[str, list[str]] = field(default_factory=dict)
+    formulas: list[Formula] = field(default_factory=list)
+    formula_lines: list[tuple[str, int]] = field(default_factory=list)
+
+
+def parse_mln_text(
+    text: str, grammar: str = "PRAC", source: str = "<string>", into: ParsedMLN | None = None
+) -> ParsedMLN:
+    """Parse ``.mln`` text (declarations, directives, weighted formulas) into a :class:`ParsedMLN`.
+
+    A formula line without a weight and without a trailing ``.`` gets weight 0 (the authors'
+    ``formula.txt`` is written that way); ``inf`` weights and a trailing ``.`` mark hard formulas.
+    """
+    grammar = normalise_grammar(grammar)
+    out = into if into is not None else ParsedMLN()
+    declared = {p.name: p for p in out.predicates}
+    fixweight = False
+    unique: tuple[str, ...] = ()
+    for number, line in _lines(text):
+        if line.startswith("#"):
+            um = _UNIQUE.match(line)
+            if um is not None:
+                names = [n.strip() for n in um.group(1).split(",") if n.strip()]
+                prefix = "+?" if grammar == "PRAC" else "+"
+                if not names or any(
+                    not n.startswith(prefix) or len(n) == len(prefix) for n in names
+                ):
+                    raise MLNSyntaxError(
+                        source, number, 1, f"#unique{{{prefix}a,{prefix}b,...}}", line
+                    )
+                unique = tuple(n[len(prefix) :] for n in names)
+            elif line == "#fixweight":
+                fixweight = True
+            else:
+                raise MLNSyntaxError(
+                    source, number, 1, "#unique{...} or #fixweight", line.split()[0]
+                )
+            continue
+        dm = _DOMAIN_DECL.match(line)
+        if dm is not None:
+            values = out.domains.setdefault(dm.group(1), [])
+            values.extend(v for v in _domain_values(dm.group(2), source, number) if v not in values)
+            continue
+        first, rest = _split_first(line)
+        weight = _try_weight(first) if rest.strip() else None
+        if weight is None:
+            decl = _predicate_decl(line, source, number)
+            if decl is not None and (decl.name not in declared or declared[decl.name] == decl):
+                if decl.name not in declared:
+                    declared[decl.name] = decl
+                    out.predicates.append(decl)
+                continue
+            body_text, col0 = line, 1
+        else:
+            body_text, col0 = rest.strip(), len(line) - len(rest.strip()) + 1
+        parser = _Parser(body_text, grammar, source, number, col0)
+        body = parser.formula()
+        hard = parser.end()
+        if hard and weight is not None:
+            raise MLNSyntaxError(
+                source,
+                number,
+                col0 + len(body_text) - 1,
+                "a weight or a trailing '.', not both",
+                ".",
+            )
+        value = math.inf if hard else (weight if weight is not None else 0.0)
+        if value == -math.inf:
+            body, value = Not(body), math.inf
+        for a in atoms_of(body):
+            decl_a = declared.get(a.pred)
+            if decl_a is None:
+                raise MLNSyntaxError(source, number, 1, "a declared predicate", a.pred)
+            if len(decl_a.domains) != len(a.args):
+                raise MLNSyntaxError(
+                    source,
+                    number,
+                    1,
+                    f"{len(decl_a.domains)} arguments for {a.pred}",
+                    str(len(a.args)),
+                )
+        out.formulas.append(Formula(body, value, fixweight, unique))
+        out.formula_lines.append((source, number))
+        fixweight, unique = False, ()
+    return out
+
+
+@dataclass
+class ParsedDatabase:
+    """One world of a ``.db`` file: ``(pred, args, truth, line)`` and domains."""
+
+    source: str
+    atoms: list[tuple[str, tuple[str, ...], float, int]] = field(default_factory=list)
+    domains: dict[str, list[str]] = field(default_factory=dict)
+
+
+def parse_databases_text(
+    text: str, grammar: str = "PRAC", source: str = "<string>"
+) -> list[ParsedDatabase]:
+    """Parse ``.db`` text: ``atom``, ``!atom``, ``0.7 atom`` lines, domain declarations, ``---``
+    separators."""
+    grammar = normalise_grammar(grammar)
+    dbs = [ParsedDatabase(source)]
+    for number, line in _lines(text):
+        if re.fullmatch(r"-{3,}", line):
+            dbs.append(ParsedDatabase(source))
+            continue
+        db = dbs[-1]
+        dm = _DOMAIN_DECL.match(line)
+        if dm is not None:
+            values = db.domains.setdefault(dm.group(1), [])
+            values.extend(v for v in _domain_values(dm.group(2), source, number) if v not in values)
+            continue
+        first, rest = _split_first(line)
+        truth = _try_weight(first) if rest.strip() else None
+        body, col0 = (
+            (line, 1) if truth is None else (rest.strip(), len(line) - len(rest.strip()) + 1)
+        )
+        if truth is not None and not 0.0 <= truth <= 1.0:
+            raise MLNSyntaxError(source, number, 1, "a soft-evidence probability in [0, 1]", first)
+        parser = _Parser(body, grammar, source, number, col0)
+        negated = parser.peek().kind == "bang"
+        if negated:
+            parser.i += 1
+        atom = parser.atom(True)
+        if parser.peek().kind != "end":
+            raise parser.fail("end of line after a ground atom")
+        value = 1.0 if truth is None else truth
+        args = tuple(a.name for a in atom.args if isinstance(a, Const))
+        db.atoms.append((atom.pred, args, 1.0 - value if negated else value, number))
+    return [db for db in dbs if db.atoms or db.domains] or [ParsedDatabase(source)]

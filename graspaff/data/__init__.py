@@ -220,9 +220,7 @@ def resolve_worlds(
         return read_worlds(imported / "data.txt"), str(imported)
     if name == "auto" and (imported / "data.txt").exists():
         return read_worlds(imported / "data.txt"), str(imported)
-    return embedded_worlds(
-        n_worlds, seed, noise
-    ), f"embedded catalogue ({n_worlds} worlds, seed {seed})"
+    return embedded_worlds(n_worlds, seed, noise), f"embedded catalogue, seed {seed}"
 
 
 def split_by_signature(

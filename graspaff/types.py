@@ -42,6 +42,9 @@ class CameraFrame:
     intrinsics: FloatArray  # (3, 3)
     extrinsics: FloatArray  # (4, 4) camera-to-world pose (OpenCV convention)
     target_id: int = 0  # segmentation id of the target object, 0 when unknown
+    #: Ground truth a simulator attaches (``{"values": {attribute: value}, ...}``) for oracle
+    #: stages and evaluation; None from a real camera.
+    truth: Mapping[str, Any] | None = None
 
     def point_cloud(self, mask: npt.NDArray[np.bool_] | None = None) -> FloatArray:
         """Back-project the valid depth pixels (optionally under ``mask``) to world points."""

@@ -1,5 +1,10 @@
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 
 from graspaff.plugins import load_registries
@@ -52,3 +57,25 @@ def test_category_only_ignores_the_scene() -> None:
     a = kb.predict(Labels.certain({"category": "work_tool", "location": "kitchen"}))
     b = kb.predict(Labels.certain({"category": "work_tool", "location": "office"}))
     assert np.allclose(a.p, b.p)
+
+
+def test_selected_by_config_on_the_command_line(tmp_path: Path) -> None:
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "graspaff",
+            "task=zero_shot",
+            "+reasoner=naive_bayes",
+            "seeds=[0]",
+            "dataset.name=embedded",
+            "dataset.n_worlds=300",
+            f"hydra.run.dir={tmp_path}",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 0, done.stdout + done.stderr
+    result = json.loads((tmp_path / "zero_shot.json").read_text())
+    assert result["reasoner"] == "naive_bayes" and 0.5 < result["mean_auc"] <= 1.0

@@ -9,6 +9,7 @@ from graspaff.reasoners.mln import MLNConfig, MLNReasoner
 from graspaff.reasoners.svm_kb import SVMKB, SVMKBConfig
 from graspaff.select import BestConfig, BestRegion
 from graspaff.tasks.listing import ListConfig, ListTask
+from graspaff.tasks.pipeline import PipelineConfig, PipelineTask
 from graspaff.tasks.query import QueryTask, QueryTaskConfig
 from graspaff.tasks.zero_shot import ZeroShotConfig, ZeroShotTask
 
@@ -21,6 +22,7 @@ def register_select_grasp(register: Register) -> None:
 @hookimpl
 def register_tasks(register: Register) -> None:
     register("list", ListTask, ListConfig)
+    register("pipeline", PipelineTask, PipelineConfig)
     register("zero_shot", ZeroShotTask, ZeroShotConfig)
     register("query", QueryTask, QueryTaskConfig)
 

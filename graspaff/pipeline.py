@@ -1,0 +1,217 @@
+"""Algorithm 1: imageToLabels → regionsFromCloud → semanticRelation → selectGrasp →
+extractGraspPose → sendToRobot, on one environment.
+
+The stages are built once from a run config (:func:`build_stages`), the knowledge base is fitted
+once (:func:`fit_kb`), and :func:`run_algorithm1` runs them on an environment, stopping at the
+first stage that returns a :class:`NoResult` and recording it.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+
+from graspaff.data import resolve_worlds
+from graspaff.hookspecs import (
+    Environment,
+    ExtractGraspPose,
+    ImageToLabels,
+    RegionsFromCloud,
+    SelectGrasp,
+    SemanticRelation,
+    SendToRobot,
+)
+from graspaff.registry import ConfigError, Registries
+from graspaff.types import (
+    CameraFrame,
+    ExecutionResult,
+    GraspAffordance,
+    GripperPose,
+    Labels,
+    NoResult,
+    Regions,
+    Selection,
+    World,
+)
+
+
+@dataclass
+class Stages:
+    """The stage implementations a run uses (the KB is fitted separately)."""
+
+    perception: ImageToLabels
+    regions: RegionsFromCloud
+    select: SelectGrasp
+    grasp_pose: ExtractGraspPose
+    send: SendToRobot
+
+
+def _plain(node: Any) -> dict[str, Any]:
+    if node is None:
+        return {}
+    if isinstance(node, DictConfig):
+        plain = OmegaConf.to_container(node, resolve=True)
+        assert isinstance(plain, dict)
+        return {str(k): v for k, v in plain.items()}
+    return dict(node)
+
+
+def send_node(cfg: DictConfig, output_dir: Path, registries: Registries) -> dict[str, Any]:
+    """``cfg.sim`` as a registry node: ``sim.send`` names the implementation, the other keys
+    are its parameters; an implementation with an ``output_dir`` field writes into the run's."""
+    sim = _plain(cfg.sim)
+    name = str(sim.pop("send", "sapien"))
+    impl = registries["send"].get(name)
+    if "output_dir" in {f.name for f in fields(impl.config)}:
+        sim.setdefault("output_dir", str(output_dir))
+    return {"name": name, **sim}
+
+
+def build_stages(cfg: DictConfig, registries: Registries, output_dir: Path) -> Stages:
+    """Every stage of the run, each checked against its config schema before any work."""
+
+    def build(kind: str) -> Any:
+        node = cfg[kind]
+        if node is None:
+            names = ", ".join(registries[kind].names()) or "none (install a plugin that has one)"
+            raise ConfigError(
+                f"no {kind} implementation selected ({kind}=NAME); available: {names}"
+            )
+        return registries[kind].build(node)
+
+    return Stages(
+        perception=build("perception"),
+        regions=build("regions"),
+        select=build("select"),
+        grasp_pose=build("grasp_pose"),
+        send=registries["send"].build(send_node(cfg, output_dir, registries)),
+    )
+
+
+def fit_kb(
+    cfg: DictConfig,
+    registries: Registries,
+    keep: Callable[[World], bool] | None = None,
+) -> tuple[SemanticRelation, str, int]:
+    """The run's reasoner fitted on the run's worlds (those ``keep`` accepts): the KB, where
+    its worlds came from, and how many it learned from."""
+    d = cfg.dataset
+    worlds, source = resolve_worlds(d.name, d.path, n_worlds=d.n_worlds, seed=d.seed, noise=d.noise)
+    if keep is not None:
+        worlds = [w for w in worlds if keep(w)]
+    kb: SemanticRelation = registries["reasoner"].build(cfg.reasoner)
+    kb.fit(worlds, list(cfg.features.attributes), np.random.default_rng(int(cfg.seed)))
+    return kb, source, len(worlds)
+
+
+@dataclass
+class Outcome:
+    """What one run of Algorithm 1 produced, stage by stage (None past a failed stage)."""
+
+    frame: CameraFrame | None = None
+    labels: Labels | None = None
+    regions: Regions | None = None
+    ga_r: GraspAffordance | None = None
+    selection: Selection | None = None
+    pose: GripperPose | None = None
+    result: ExecutionResult | None = None
+    failure: NoResult | None = None
+    timings_s: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def success(self) -> bool:
+        return self.result is not None and self.result.success
+
+    @property
+    def reason(self) -> str:
+        if self.failure is not None:
+            return self.failure.reason
+        return self.result.reason if self.result is not None else "not_run"
+
+    def as_dict(self, attributes: Sequence[str] = ()) -> dict[str, Any]:
+        """The run's record (``run.json``)."""
+        labels: dict[str, Any] = {}
+        if self.labels is not None:
+            for attribute, scores in self.labels.scores.items():
+                if attributes and attribute not in attributes:
+                    continue
+                ranked = sorted(scores.items(), key=lambda kv: -kv[1])
+                labels[attribute] = {"value": ranked[0][0], "scores": dict(ranked)}
+        result: dict[str, Any]
+        if self.result is not None:
+            result = self.result.as_dict()
+        else:
+            result = {"success": False, "reason": self.reason}
+        if self.failure is not None:
+            result.update(stage=self.failure.stage, detail=self.failure.detail)
+        return {
+            "labels": labels,
+            "regions": list(self.regions.labels) if self.regions is not None else [],
+            "ga_r": [[a, r, p] for a, r, p in self.ga_r.ranked()] if self.ga_r is not None else [],
+            "selected": (
+                {
+                    "affordance": self.selection.affordance,
+                    "region": self.selection.region,
+                    "probability": self.selection.probability,
+                    "requested": self.selection.requested,
+                }
+                if self.selection is not None
+                else None
+            ),
+            "pose": self.pose.as_dict() if self.pose is not None else None,
+            "result": result,
+            "timings_s": dict(self.timings_s),
+        }
+
+
+def run_algorithm1(
+    env: Environment,
+    stages: Stages,
+    kb: SemanticRelation,
+    affordance: str | None = None,
+    on_stage: Callable[[str], None] | None = None,
+) -> Outcome:
+    """Algorithm 1 on ``env``; ``on_stage(name)`` is called as each stage starts."""
+    out = Outcome()
+
+    def timed(name: str, call: Callable[[], Any]) -> Any:
+        if on_stage is not None:
+            on_stage(name)
+        t0 = time.perf_counter()
+        value = call()
+        out.timings_s[name] = time.perf_counter() - t0
+        if isinstance(value, NoResult):
+            out.failure = value
+        return value
+
+    out.frame = timed("observe", env.observe)
+    frame = out.frame
+    assert frame is not None
+    labels = timed("imageToLabels", lambda: stages.perception(frame))
+    if out.failure is not None:
+        return out
+    out.labels = labels
+    regions = timed("regionsFromCloud", lambda: stages.regions(frame))
+    if out.failure is not None:
+        return out
+    out.regions = regions
+    out.ga_r = timed("semanticRelation", lambda: kb.predict(labels))
+    assert out.ga_r is not None
+    ga_r = out.ga_r
+    selection = timed("selectGrasp", lambda: stages.select(ga_r, regions.labels, affordance))
+    if out.failure is not None:
+        return out
+    out.selection = selection
+    patch = regions.regions[selection.region]
+    pose = timed("extractGraspPose", lambda: stages.grasp_pose(patch, frame))
+    if out.failure is not None:
+        return out
+    out.pose = pose
+    out.result = timed("sendToRobot", lambda: stages.send(pose, env))
+    return out

@@ -57,6 +57,21 @@ class QueryConfig:
 
 
 @dataclass
+class EvalConfig:
+    """Evaluation runs (``task=eval_perception``): their seed and size."""
+
+    seed: int = 0
+    n_images: int = 60
+
+
+@dataclass
+class TrialsConfig:
+    """Robot experiments (``task=robot_trials``): trials per object class."""
+
+    per_class: int = 25
+
+
+@dataclass
 class GraspaffConfig:
     """The root of every run's config.  A key not listed here is a typo and fails at once."""
 
@@ -82,8 +97,8 @@ class GraspaffConfig:
     robot: Any = None
     ik: Any = None
     sim: Any = field(default_factory=lambda: {"send": "sapien"})
-    eval: Any = field(default_factory=dict)
-    trials: Any = field(default_factory=dict)
+    eval: EvalConfig = field(default_factory=EvalConfig)
+    trials: TrialsConfig = field(default_factory=TrialsConfig)
 
 
 def store_configs(registries: Registries, cs: ConfigStore | None = None) -> None:

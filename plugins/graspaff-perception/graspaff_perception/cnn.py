@@ -1,0 +1,218 @@
+"""``perception=cnn``: a small ResNet-style CNN, trained from scratch on rendered scenes.
+
+Two inputs share one residual trunk: the target object's crop (the segmentation mask's
+bounding box, squared, enlarged by 20 %, resized to ``CROP``), which feeds the shape, material,
+texture and category heads, and the whole image (resized to ``SCENE``), which feeds the
+location head.  Output: the softmax score of every value of every attribute, in the
+catalogue's vocabulary (the paper's binary vector with scores).
+
+Weights are a ``state_dict`` loaded with ``torch.load(weights_only=True)``; the JSON model card
+beside them records the data seed, classes, sizes and held-out accuracy.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+import numpy.typing as npt
+import torch
+from torch import nn
+
+from graspaff.catalogue import VOCABULARY
+from graspaff.types import CameraFrame, Labels, NoResult
+from graspaff_perception.frames import check_frame
+
+STAGE = "imageToLabels"
+CROP = 64  # stored crop side (datasets keep this size)
+SCENE = (64, 48)  # stored scene image (W, H)
+NET_CROP = 48  # what the network sees: stored images scaled down by prepare()
+NET_SCENE = (48, 36)
+OBJECT_HEADS = ("shape", "material", "texture", "category")
+HEADS = (*OBJECT_HEADS, "location")
+MODEL_DIR = Path(__file__).resolve().parent / "models"
+DEFAULT_WEIGHTS = MODEL_DIR / "cnn.pt"
+
+
+class Block(nn.Module):
+    def __init__(self, cin: int, cout: int, stride: int) -> None:
+        super().__init__()
+        self.conv1 = nn.Conv2d(cin, cout, 3, stride, 1, bias=False)
+        self.bn1 = nn.BatchNorm2d(cout)
+        self.conv2 = nn.Conv2d(cout, cout, 3, 1, 1, bias=False)
+        self.bn2 = nn.BatchNorm2d(cout)
+        self.skip: nn.Module = nn.Identity()
+        if stride != 1 or cin != cout:
+            self.skip = nn.Sequential(
+                nn.Conv2d(cin, cout, 1, stride, bias=False), nn.BatchNorm2d(cout)
+            )
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        y = torch.relu(self.bn1(self.conv1(x)))
+        y = self.bn2(self.conv2(y))
+        return torch.relu(y + self.skip(x))
+
+
+class Trunk(nn.Module):
+    def __init__(self, width: int = 24) -> None:
+        super().__init__()
+        w = width
+        self.stem = nn.Sequential(
+            nn.Conv2d(3, w, 5, 2, 2, bias=False), nn.BatchNorm2d(w), nn.ReLU()
+        )
+        self.layers = nn.Sequential(
+            Block(w, 2 * w, 2), Block(2 * w, 4 * w, 2), Block(4 * w, 4 * w, 2)
+        )
+        self.out_dim = 4 * w
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.flatten(nn.functional.adaptive_avg_pool2d(self.layers(self.stem(x)), 1), 1)
+
+
+class AttributeNet(nn.Module):
+    """Shared trunk; a separate trunk-top per input would cost more than it brings here."""
+
+    def __init__(self, width: int = 16) -> None:
+        super().__init__()
+        self.trunk = Trunk(width)
+        self.scene_trunk = Trunk(width // 2)
+        d = self.trunk.out_dim
+        self.heads = nn.ModuleDict({a: nn.Linear(d, len(VOCABULARY[a])) for a in OBJECT_HEADS})
+        self.location = nn.Linear(self.scene_trunk.out_dim, len(VOCABULARY["location"]))
+        self.dropout = nn.Dropout(0.2)
+
+    def forward(self, crop: torch.Tensor, scene: torch.Tensor) -> dict[str, torch.Tensor]:
+        f = self.dropout(self.trunk(crop))
+        out = {a: head(f) for a, head in self.heads.items()}
+        out["location"] = self.location(self.dropout(self.scene_trunk(scene)))
+        return out
+
+
+# -- pre-processing -------------------------------------------------------------------------
+
+
+def crop_box(mask: npt.NDArray[np.bool_], margin: float = 0.2) -> tuple[int, int, int, int] | None:
+    """Square box ``(x0, y0, x1, y1)`` around the mask, enlarged by ``margin``; None if empty."""
+    v, u = np.nonzero(mask)
+    if len(v) == 0:
+        return None
+    cx, cy = (u.min() + u.max()) / 2, (v.min() + v.max()) / 2
+    side = max(u.max() - u.min(), v.max() - v.min()) * (1 + margin) + 4
+    x0, y0 = int(np.round(cx - side / 2)), int(np.round(cy - side / 2))
+    return x0, y0, x0 + int(np.round(side)), y0 + int(np.round(side))
+
+
+def crop_image(rgb: npt.NDArray[np.uint8], box: tuple[int, int, int, int]) -> npt.NDArray[np.uint8]:
+    x0, y0, x1, y1 = box
+    h, w = rgb.shape[:2]
+    pad = max(0, -x0, -y0, x1 - w, y1 - h)
+    if pad:
+        rgb = np.asarray(
+            cv2.copyMakeBorder(rgb, pad, pad, pad, pad, cv2.BORDER_REPLICATE), np.uint8
+        )
+        x0, y0, x1, y1 = x0 + pad, y0 + pad, x1 + pad, y1 + pad
+    return np.asarray(
+        cv2.resize(rgb[y0:y1, x0:x1], (CROP, CROP), interpolation=cv2.INTER_AREA), np.uint8
+    )
+
+
+def scene_image(rgb: npt.NDArray[np.uint8]) -> npt.NDArray[np.uint8]:
+    return np.asarray(cv2.resize(rgb, SCENE, interpolation=cv2.INTER_AREA), np.uint8)
+
+
+def object_crop(frame: CameraFrame, mask_fallback: str = "centre") -> npt.NDArray[np.uint8] | None:
+    """The target's crop: from the segmentation mask, or a centred box (the head looks at the
+    target) when the frame has no target mask and ``mask_fallback == "centre"``."""
+    mask = np.asarray(frame.segmentation) == frame.target_id if frame.target_id else None
+    box = crop_box(mask) if mask is not None else None
+    if box is None:
+        if mask_fallback != "centre":
+            return None
+        h, w = frame.rgb.shape[:2]
+        s = min(h, w) // 3
+        box = (w // 2 - s // 2, h // 2 - s // 2, w // 2 + s // 2, h // 2 + s // 2)
+    return crop_image(np.asarray(frame.rgb), box)
+
+
+def prepare(
+    crops: npt.NDArray[np.uint8], scenes: npt.NDArray[np.uint8]
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Stored crops and scene images → the network's input tensors (scaled down)."""
+    c = np.stack([cv2.resize(x, (NET_CROP, NET_CROP), interpolation=cv2.INTER_AREA) for x in crops])
+    s = np.stack([cv2.resize(x, NET_SCENE, interpolation=cv2.INTER_AREA) for x in scenes])
+    return to_tensor(c), to_tensor(s)
+
+
+def to_tensor(images: npt.NDArray[np.uint8]) -> torch.Tensor:
+    """(N, H, W, 3) uint8 → (N, 3, H, W) float in [-1, 1]."""
+    x = torch.from_numpy(np.ascontiguousarray(images)).permute(0, 3, 1, 2).float()
+    return x / 127.5 - 1.0
+
+
+# -- the stage ------------------------------------------------------------------------------
+
+
+@dataclass
+class CnnConfig:
+    weights: str = ""  # state_dict file; empty: the shipped models/cnn.pt
+    width: int = 16
+    threads: int = 2  # torch intra-op threads at inference
+    mask_fallback: str = "centre"  # centre | none: what to crop without a target mask
+
+
+def load_model(path: Path, width: int = 16) -> tuple[AttributeNet, dict[str, Any]]:
+    card_path = path.with_suffix(".json")
+    card = json.loads(card_path.read_text()) if card_path.exists() else {}
+    model = AttributeNet(int(card.get("width", width)))
+    model.load_state_dict(torch.load(path, map_location="cpu", weights_only=True))
+    model.eval()
+    return model, card
+
+
+class CnnPerception:
+    def __init__(self, config: CnnConfig) -> None:
+        self.config = config
+        path = Path(config.weights) if config.weights else DEFAULT_WEIGHTS
+        self.model: AttributeNet | None = None
+        self.error = ""
+        if path.exists():
+            self.model, self.card = load_model(path, config.width)
+        else:
+            self.error = f"no CNN weights at {path}; run `graspaff task=train_perception`"
+
+    def __call__(self, frame: CameraFrame) -> Labels | NoResult:
+        try:
+            return self._labels(frame)
+        except Exception as exc:  # never let an exception escape the stage
+            return NoResult(STAGE, "internal error", f"{type(exc).__name__}: {exc}")
+
+    def _labels(self, frame: CameraFrame) -> Labels | NoResult:
+        bad = check_frame(frame, STAGE, need_depth=False)
+        if bad is not None:
+            return bad
+        if self.model is None:
+            return NoResult(STAGE, "no model", self.error)
+        crop = object_crop(frame, self.config.mask_fallback)
+        if crop is None:
+            return NoResult(STAGE, "no object found", "no target pixels in the segmentation")
+        probs = self.predict(crop[None], scene_image(np.asarray(frame.rgb))[None])
+        return Labels(
+            {
+                a: {v: float(p) for v, p in zip(VOCABULARY[a], probs[a][0], strict=True)}
+                for a in HEADS
+            }
+        )
+
+    def predict(
+        self, crops: npt.NDArray[np.uint8], scenes: npt.NDArray[np.uint8]
+    ) -> dict[str, np.ndarray]:
+        assert self.model is not None
+        if torch.get_num_threads() != self.config.threads:
+            torch.set_num_threads(self.config.threads)
+        with torch.inference_mode():
+            out = self.model(*prepare(crops, scenes))
+        return {a: torch.softmax(v, dim=1).numpy() for a, v in out.items()}

@@ -1,0 +1,76 @@
+"""Frame checks and the ground truth a simulated frame carries.
+
+The core's :class:`CameraFrame` has an optional ``truth`` mapping (``truth["values"]``:
+attribute values, ``truth["region_mask"]``: per-pixel grasp regions of the target), which the
+simulator fills; :func:`with_truth` attaches it, :func:`frame_truth` reads it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from graspaff.types import CameraFrame, NoResult
+
+
+def with_truth(frame: CameraFrame, truth: Mapping[str, Any]) -> CameraFrame:
+    """``frame`` with ``truth`` attached."""
+    return dataclasses.replace(frame, truth=truth)
+
+
+def frame_truth(frame: CameraFrame) -> Mapping[str, Any] | None:
+    """The ground truth attached to ``frame`` (``truth`` attribute), or None."""
+    truth = getattr(frame, "truth", None)
+    return truth if isinstance(truth, Mapping) and truth else None
+
+
+def check_frame(frame: Any, stage: str, *, need_depth: bool = True) -> NoResult | None:
+    """A NoResult saying what is wrong with ``frame``, or None when it is usable."""
+    if not isinstance(frame, CameraFrame):
+        return NoResult(stage, "bad input", f"expected a CameraFrame, got {type(frame).__name__}")
+    rgb = np.asarray(frame.rgb)
+    if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.shape[0] < 8 or rgb.shape[1] < 8:
+        return NoResult(stage, "bad image", f"rgb has shape {rgb.shape}, expected (H, W, 3)")
+    if rgb.dtype != np.uint8:
+        return NoResult(stage, "bad image", f"rgb has dtype {rgb.dtype}, expected uint8")
+    if need_depth:
+        depth = np.asarray(frame.depth)
+        if depth.shape != rgb.shape[:2]:
+            return NoResult(
+                stage, "bad depth", f"depth shape {depth.shape} != image {rgb.shape[:2]}"
+            )
+        if np.asarray(frame.intrinsics).shape != (3, 3) or np.asarray(frame.extrinsics).shape != (
+            4,
+            4,
+        ):
+            return NoResult(stage, "bad camera", "intrinsics must be 3x3 and extrinsics 4x4")
+        if not (np.isfinite(frame.intrinsics).all() and np.isfinite(frame.extrinsics).all()):
+            return NoResult(stage, "bad camera", "non-finite intrinsics or extrinsics")
+    seg = np.asarray(frame.segmentation)
+    if seg.shape != rgb.shape[:2]:
+        return NoResult(stage, "bad segmentation", f"shape {seg.shape} != image {rgb.shape[:2]}")
+    return None
+
+
+def finite_cloud(
+    frame: CameraFrame, mask: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """World points of the valid, finite depth pixels (under ``mask``) and their pixel indices
+    ``(v, u)`` as an ``(N, 2)`` array."""
+    depth = np.asarray(frame.depth, dtype=np.float64)
+    with np.errstate(invalid="ignore"):
+        valid = np.isfinite(depth) & (depth > 0)
+    if mask is not None:
+        valid &= mask
+    v, u = np.nonzero(valid)
+    z = depth[v, u]
+    k = frame.intrinsics
+    cam = np.stack(
+        [(u - k[0, 2]) * z / k[0, 0], (v - k[1, 2]) * z / k[1, 1], z, np.ones_like(z)], 1
+    )
+    pts = (cam @ np.asarray(frame.extrinsics, dtype=np.float64).T)[:, :3]
+    ok = np.isfinite(pts).all(axis=1)
+    return pts[ok], np.stack([v[ok], u[ok]], axis=1)

@@ -1,0 +1,438 @@
+"""``regions=patches``: the target object's grasp patches from the scene point cloud.
+
+Following the paper (Sec. IV-B), on the head camera's cloud:
+
+1. **Segment the target.**  With ``use_sim_mask`` the simulator's segmentation mask of the
+   target gives its pixels.  Otherwise the support plane is found by RANSAC (normal within
+   ``max_support_tilt_deg`` of up) and removed with everything below it, the rest is
+   voxel-down-sampled and split into Euclidean clusters, and the target is the cluster of
+   object size nearest the camera's optical axis (the head looks at the target).
+2. **Decompose into patches** (Katz & Tal 2003 style, on the point graph): a k-nearest-
+   neighbour graph whose edge length mixes geodesic and angular distance
+   ``δ·|p-q|/mean + (1-δ)·(1-n_p·n_q)/mean``; k-means gives ``k`` seeds, every point joins the
+   seed nearest along the graph (multi-source Dijkstra), and each patch larger than
+   ``max_patch_m`` is split again the same way (binary, hierarchically) down to ``max_depth``.
+3. **Label patches** with a grasp region 1-3 by an RBF SVM on per-patch shape-context features
+   (position in the object's canonical frame, normal, spread, local cross-section, object
+   extents), trained on the catalogue models' ground-truth face labels rendered in SAPIEN
+   (:mod:`graspaff_perception.train_regions`).
+4. Patches with one label form that :class:`Region`; its dominant plane's normal (outward,
+   towards the camera side) and centroid come along for ``extractGraspPose``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+from scipy.spatial import cKDTree
+
+from graspaff.types import CameraFrame, FloatArray, NoResult, Region, Regions
+from graspaff_perception.frames import check_frame, finite_cloud
+from graspaff_perception.geometry import (
+    estimate_normals,
+    euclidean_clusters,
+    pca_plane,
+    ransac_plane,
+    voxel_downsample,
+)
+from graspaff_perception.svm import RbfSvm
+
+STAGE = "regionsFromCloud"
+UP = np.array([0.0, 0.0, 1.0])
+MODEL_DIR = Path(__file__).resolve().parent / "models"
+DEFAULT_SVM = MODEL_DIR / "regions_svm.npz"
+
+
+@dataclass
+class PatchesConfig:
+    use_sim_mask: bool = True  # take the target's pixels from the segmentation mask
+    model: str = ""  # SVM file (.npz); empty: the shipped models/regions_svm.npz
+    # segmentation without the mask
+    support_threshold_m: float = 0.006
+    max_support_tilt_deg: float = 20.0
+    cluster_radius_m: float = 0.012
+    cluster_voxel_m: float = 0.004
+    max_object_m: float = 0.45
+    max_range_m: float = 2.5
+    # decomposition
+    max_points: int = 1500
+    knn: int = 8
+    n_seeds: int = 4
+    max_patch_m: float = 0.015
+    max_depth: int = 6
+    delta: float = 0.7  # weight of geodesic vs angular distance (Katz & Tal's δ)
+    min_object_points: int = 40
+    min_patch_points: int = 6
+    smooth_k: int = 8  # k-NN majority vote on the patch labels at full resolution (0: off)
+    clean_components: bool = True  # a region keeps its largest connected piece; strays join
+    # the neighbouring region
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class Decomposition:
+    """The object's (down-sampled) points, their normals and their patch index."""
+
+    points: FloatArray
+    normals: FloatArray
+    patch: npt.NDArray[np.int64]
+    frame: FloatArray  # (4, 4) canonical object frame: columns u, v, up, origin
+
+
+# -- segmentation ---------------------------------------------------------------------------
+
+
+def segment_target(
+    frame: CameraFrame, config: PatchesConfig
+) -> tuple[FloatArray, npt.NDArray[np.int64]] | NoResult:
+    """The target's world points and their pixels (v, u), or why there are none."""
+    if config.use_sim_mask:
+        if frame.target_id == 0:
+            return NoResult(STAGE, "no object found", "use_sim_mask is set but target_id is 0")
+        pts, pix = finite_cloud(frame, np.asarray(frame.segmentation) == frame.target_id)
+        if len(pts) < config.min_object_points:
+            return NoResult(STAGE, "no object found", f"{len(pts)} target points in the mask")
+        return pts, pix
+    pts, pix = finite_cloud(frame)
+    if len(pts) < config.min_object_points:
+        return NoResult(STAGE, "empty cloud", f"{len(pts)} valid depth points")
+    eye = frame.extrinsics[:3, 3]
+    near = np.linalg.norm(pts - eye, axis=1) < config.max_range_m
+    pts, pix = pts[near], pix[near]
+    rng = np.random.default_rng(config.seed)
+    found = ransac_plane(
+        pts,
+        config.support_threshold_m,
+        rng,
+        iterations=300,
+        up=UP,
+        max_tilt_deg=config.max_support_tilt_deg,
+    )
+    if found is None:
+        return NoResult(STAGE, "no support plane", "RANSAC found no horizontal plane")
+    plane, _ = found
+    above = plane.distance(pts) > 1.5 * config.support_threshold_m
+    pts, pix = pts[above], pix[above]
+    if len(pts) < config.min_object_points:
+        return NoResult(STAGE, "no object found", "nothing above the support plane")
+    keep = voxel_downsample(pts, config.cluster_voxel_m)
+    clusters = euclidean_clusters(pts[keep], config.cluster_radius_m, config.min_object_points // 4)
+    axis = frame.extrinsics[:3, 2]
+    best, best_d = None, np.inf
+    for c in clusters:
+        cp = pts[keep[c]]
+        if np.linalg.norm(np.ptp(cp, axis=0)) > config.max_object_m:
+            continue  # furniture, walls
+        # the object must touch the support (resting on it)
+        if plane.distance(cp).min() > 0.03:
+            continue
+        rel = cp.mean(axis=0) - eye
+        d = float(np.linalg.norm(rel - (rel @ axis) * axis))
+        if d < best_d:
+            best, best_d = c, d
+    if best is None:
+        return NoResult(STAGE, "no object found", f"{len(clusters)} clusters, none object-sized")
+    # every full-resolution point near the chosen cluster's down-sampled points
+    tree = cKDTree(pts[keep[best]])
+    dist, _ = tree.query(pts, k=1, distance_upper_bound=config.cluster_voxel_m * 1.5)
+    sel = np.isfinite(dist)
+    if sel.sum() < config.min_object_points:
+        return NoResult(STAGE, "no object found", f"target cluster has {int(sel.sum())} points")
+    return pts[sel], pix[sel]
+
+
+# -- decomposition --------------------------------------------------------------------------
+
+
+def canonical_frame(points: FloatArray, support_z: float) -> FloatArray:
+    """Object frame: origin under the centre of the points at the support height, up = z, u the
+    long horizontal axis turned towards the taller end, v = up × u."""
+    xy = points[:, :2]
+    c = xy.mean(axis=0)
+    cov = np.cov((xy - c).T) if len(xy) > 2 else np.eye(2)
+    _, vec = np.linalg.eigh(cov)
+    u2 = vec[:, 1]
+    t = (xy - c) @ u2
+    h = points[:, 2] - support_z
+    if len(t) > 2 and np.std(t) > 0 and np.std(h) > 0 and np.corrcoef(t, h)[0, 1] < 0:
+        u2 = -u2
+    # centre along u at the middle of the extent (robust to partial views)
+    t = (xy - c) @ u2
+    c = c + u2 * 0.5 * (t.max() + t.min())
+    u = np.array([u2[0], u2[1], 0.0])
+    v = np.cross(UP, u)
+    m = np.eye(4)
+    m[:3, 0], m[:3, 1], m[:3, 2] = u, v, UP
+    m[:3, 3] = [c[0], c[1], support_z]
+    return m
+
+
+def _kmeans(x: FloatArray, k: int, rng: np.random.Generator, iters: int = 8) -> FloatArray:
+    """Lloyd's k-means with k-means++ seeding; returns the centres."""
+    centres = [x[rng.integers(len(x))]]
+    for _ in range(1, k):
+        d2 = np.min(((x[:, None, :] - np.array(centres)[None]) ** 2).sum(-1), axis=1)
+        p = d2 / d2.sum() if d2.sum() > 0 else None
+        centres.append(x[rng.choice(len(x), p=p)])
+    c = np.array(centres)
+    for _ in range(iters):
+        lab = np.argmin(((x[:, None, :] - c[None]) ** 2).sum(-1), axis=1)
+        for j in range(k):
+            if np.any(lab == j):
+                c[j] = x[lab == j].mean(axis=0)
+    return c
+
+
+def _graph(points: FloatArray, normals: FloatArray, k: int, delta: float) -> csr_matrix:
+    n = len(points)
+    k = min(k + 1, n)
+    dist, nbr = cKDTree(points).query(points, k=k)
+    rows = np.repeat(np.arange(n), k - 1)
+    cols = nbr[:, 1:].ravel()
+    geo = dist[:, 1:].ravel()
+    ang = 1.0 - np.abs(np.einsum("ij,ij->i", normals[rows], normals[cols]))
+    geo_m = geo.mean() if geo.mean() > 0 else 1.0
+    ang_m = ang.mean() if ang.mean() > 0 else 1.0
+    w = delta * geo / geo_m + (1 - delta) * ang / ang_m + 1e-9
+    g = csr_matrix((w, (rows, cols)), shape=(n, n))
+    return g.maximum(g.T).tocsr()
+
+
+def _split(
+    idx: npt.NDArray[np.int64],
+    k: int,
+    points: FloatArray,
+    graph: csr_matrix,
+    rng: np.random.Generator,
+) -> list[npt.NDArray[np.int64]]:
+    """Split the points ``idx`` into ``k`` patches: k-means seeds, graph-nearest assignment."""
+    if len(idx) <= k:
+        return [idx]
+    centres = _kmeans(points[idx], k, rng)
+    seeds = np.unique([idx[np.argmin(((points[idx] - c) ** 2).sum(1))] for c in centres])
+    if len(seeds) < 2:
+        return [idx]
+    sub = graph[idx][:, idx]
+    local = {int(g): i for i, g in enumerate(idx)}
+    dist = dijkstra(sub, directed=False, indices=[local[int(s)] for s in seeds])
+    owner = np.argmin(dist, axis=0)
+    unreachable = ~np.isfinite(dist.min(axis=0))
+    if unreachable.any():  # graph components without a seed: nearest seed in space
+        d = ((points[idx][unreachable][:, None] - points[seeds][None]) ** 2).sum(-1)
+        owner[unreachable] = np.argmin(d, axis=1)
+    return [idx[owner == j] for j in range(len(seeds)) if np.any(owner == j)]
+
+
+def decompose(
+    points: FloatArray, eye: FloatArray, config: PatchesConfig, support_z: float | None = None
+) -> Decomposition:
+    """Hierarchical patch decomposition of an object's points (already down-sampled)."""
+    rng = np.random.default_rng(config.seed)
+    normals = estimate_normals(points, k=12, viewpoint=eye)
+    graph = _graph(points, normals, config.knn, config.delta)
+    z0 = float(points[:, 2].min()) if support_z is None else support_z
+    frame = canonical_frame(points, z0)
+    leaves: list[npt.NDArray[np.int64]] = []
+    todo = [(p, 1) for p in _split(np.arange(len(points)), config.n_seeds, points, graph, rng)]
+    while todo:
+        idx, depth = todo.pop()
+        size = float(np.linalg.norm(np.ptp(points[idx], axis=0))) if len(idx) else 0.0
+        if (
+            depth < config.max_depth
+            and size > config.max_patch_m
+            and len(idx) >= 2 * config.min_patch_points
+        ):
+            parts = _split(idx, 2, points, graph, rng)
+            if len(parts) > 1:
+                todo += [(p, depth + 1) for p in parts]
+                continue
+        leaves.append(idx)
+    patch = np.empty(len(points), np.int64)
+    for j, idx in enumerate(leaves):
+        patch[idx] = j
+    return Decomposition(points, normals, patch, frame)
+
+
+# -- features -------------------------------------------------------------------------------
+
+N_FEATURES = 24
+
+
+def patch_features(dec: Decomposition) -> FloatArray:
+    """Shape-context features of every patch (rows in patch-index order)."""
+    m = dec.frame
+    local = (dec.points - m[:3, 3]) @ m[:3, :3]  # (u, v, h)
+    nloc = dec.normals @ m[:3, :3]
+    lo, hi = local.min(axis=0), local.max(axis=0)
+    ext = np.maximum(hi - lo, 1e-3)
+    half_u = max(abs(lo[0]), abs(hi[0]), 1e-3)
+    half_v = max(abs(lo[1]), abs(hi[1]), 1e-3)
+    height = max(hi[2], 1e-3)
+    radial = np.linalg.norm(local[:, :2], axis=1)
+    rmax = max(radial.max(), 1e-3)
+    diag = float(np.linalg.norm(ext))
+    n_patches = int(dec.patch.max()) + 1
+    feats = np.zeros((n_patches, N_FEATURES))
+    bins = np.clip(((local[:, 0] - lo[0]) / ext[0] * 10).astype(int), 0, 9)
+    prof_h = np.array([local[bins == b, 2].max() if np.any(bins == b) else 0.0 for b in range(10)])
+    prof_w = np.array(
+        [np.ptp(local[bins == b, 1]) if np.sum(bins == b) > 1 else 0.0 for b in range(10)]
+    )
+    for j in range(n_patches):
+        sel = dec.patch == j
+        p, n = local[sel], nloc[sel]
+        c = p.mean(axis=0)
+        nm = n.mean(axis=0)
+        nm /= max(np.linalg.norm(nm), 1e-9)
+        ev = np.sort(np.linalg.eigvalsh(np.cov((p - c).T)))[::-1] if len(p) >= 3 else np.zeros(3)
+        ev = np.maximum(ev, 0)
+        b = int(np.clip((c[0] - lo[0]) / ext[0] * 10, 0, 9))
+        rdir = c[:2] / max(np.linalg.norm(c[:2]), 1e-9)
+        feats[j] = [
+            c[0] / half_u,
+            abs(c[1]) / half_v,
+            c[2] / height,
+            np.linalg.norm(c[:2]) / rmax,
+            nm[2],
+            nm[0],
+            abs(nm[1]),
+            float(nm[:2] @ rdir),
+            np.sqrt(ev[0]) / diag,
+            np.sqrt(ev[1]) / diag,
+            np.sqrt(ev[2]) / diag,
+            ev[2] / max(ev.sum(), 1e-12),
+            np.ptp(p[:, 2]) / height if len(p) else 0.0,
+            np.ptp(p[:, 0]) / ext[0] if len(p) else 0.0,
+            sel.mean(),
+            prof_h[b] / height,
+            prof_w[b] / max(ext[1], 1e-3),
+            ext[0],
+            ext[1],
+            ext[2],
+            ext[2] / ext[0],
+            ext[1] / ext[0],
+            (p[:, 2].min()) / height,
+            (p[:, 2].max()) / height,
+        ]
+    return feats
+
+
+# -- the stage ------------------------------------------------------------------------------
+
+
+class Patches:
+    """The ``regionsFromCloud`` implementation."""
+
+    def __init__(self, config: PatchesConfig) -> None:
+        self.config = config
+        path = Path(config.model) if config.model else DEFAULT_SVM
+        self.svm: RbfSvm | None = None
+        self.model_error = ""
+        if path.exists():
+            self.svm, self.meta = RbfSvm.load(path)
+        else:
+            self.model_error = f"no region SVM at {path}; run `graspaff task=train_perception`"
+
+    def __call__(self, frame: CameraFrame) -> Regions | NoResult:
+        try:
+            return self.run(frame)[0]
+        except Exception as exc:  # never let an exception escape the stage
+            return NoResult(STAGE, "internal error", f"{type(exc).__name__}: {exc}")
+
+    def run(self, frame: CameraFrame) -> tuple[Regions | NoResult, dict[str, Any]]:
+        """The regions, and the intermediate results (object points, pixels, patches)."""
+        info: dict[str, Any] = {}
+        bad = check_frame(frame, STAGE)
+        if bad is not None:
+            return bad, info
+        if self.svm is None:
+            return NoResult(STAGE, "no model", self.model_error), info
+        seg = segment_target(frame, self.config)
+        if isinstance(seg, NoResult):
+            return seg, info
+        pts, pix = seg
+        info["points"], info["pixels"] = pts, pix
+        dec, labels = self.label(pts, frame.extrinsics[:3, 3])
+        info["decomposition"] = dec
+        # every full-resolution point takes its nearest down-sampled point's label
+        _, near = cKDTree(dec.points).query(pts, k=1)
+        point_labels = labels[near]
+        if self.config.smooth_k > 1 and len(pts) > self.config.smooth_k:
+            _, nb = cKDTree(pts).query(pts, k=self.config.smooth_k)
+            votes = np.stack([(point_labels[nb] == r).sum(1) for r in (1, 2, 3)], 1)
+            point_labels = np.argmax(votes, axis=1) + 1
+        if self.config.clean_components:
+            point_labels = clean_components(pts, point_labels, self.config.cluster_radius_m / 2)
+        info["point_labels"] = point_labels
+        eye = frame.extrinsics[:3, 3]
+        regions: dict[int, Region] = {}
+        for r in (1, 2, 3):
+            rp = pts[point_labels == r]
+            if len(rp) < self.config.min_patch_points:
+                continue
+            plane = pca_plane(rp)
+            normal = plane.normal if plane.normal @ (eye - plane.centroid) >= 0 else -plane.normal
+            regions[r] = Region(label=r, points=rp, normal=normal, centroid=plane.centroid)
+        if not regions:
+            return NoResult(STAGE, "no patches", "no region had enough points"), info
+        return Regions(regions), info
+
+    def label(
+        self, pts: FloatArray, eye: FloatArray
+    ) -> tuple[Decomposition, npt.NDArray[np.int64]]:
+        """Decompose the object's points and label each down-sampled point's patch."""
+        assert self.svm is not None
+        dec = decompose(
+            downsample(pts, self.config.max_points, self.config.seed),
+            eye,
+            self.config,
+            support_z=float(pts[:, 2].min()),
+        )
+        pred = self.svm.predict(patch_features(dec))
+        return dec, pred[dec.patch]
+
+
+def clean_components(
+    points: FloatArray, labels: npt.NDArray[np.int64], radius: float, min_share: float = 0.5
+) -> npt.NDArray[np.int64]:
+    """Relabel the small disconnected pieces of each region (less than ``min_share`` of that
+    region's largest piece) with the label most common among their neighbours."""
+    labels = labels.copy()
+    tree = cKDTree(points)
+    for r in (1, 2, 3):
+        idx = np.flatnonzero(labels == r)
+        if len(idx) < 2:
+            continue
+        comps = euclidean_clusters(points[idx], radius)
+        if len(comps) < 2:
+            continue
+        big = len(comps[0])
+        for c in comps[1:]:
+            if len(c) >= min_share * big:
+                continue
+            members = idx[c]
+            nb = tree.query_ball_point(points[members], radius * 2)
+            others = np.concatenate([labels[np.asarray(n, dtype=np.int64)] for n in nb])
+            others = others[others != r]
+            if len(others):
+                labels[members] = np.bincount(others, minlength=4).argmax()
+    return labels
+
+
+def downsample(points: FloatArray, max_points: int, seed: int = 0) -> FloatArray:
+    """At most ``max_points``: a voxel grid sized to hit the budget, then random thinning."""
+    if len(points) <= max_points:
+        return points
+    ext = np.ptp(points, axis=0)
+    voxel = float(np.sqrt(np.prod(np.sort(ext)[1:]) / max_points)) if ext.max() > 0 else 0.0
+    idx = voxel_downsample(points, voxel * 0.8)
+    out = points[idx]
+    if len(out) > max_points:
+        out = out[np.random.default_rng(seed).choice(len(out), max_points, replace=False)]
+    return out

@@ -1,0 +1,41 @@
+"""graspaff-perception's registrations (entry point ``perception`` in group ``graspaff``)."""
+
+from __future__ import annotations
+
+from graspaff.hookspecs import Register, hookimpl
+
+
+@hookimpl
+def register_image_to_labels(register: Register) -> None:
+    from graspaff_perception.cnn import CnnConfig, CnnPerception
+    from graspaff_perception.oracle import OracleConfig, OraclePerception
+
+    register("cnn", CnnPerception, CnnConfig)
+    register("oracle", OraclePerception, OracleConfig)
+
+
+@hookimpl
+def register_regions_from_cloud(register: Register) -> None:
+    from graspaff_perception.patches import Patches, PatchesConfig
+
+    register("patches", Patches, PatchesConfig)
+
+
+@hookimpl
+def register_extract_grasp_pose(register: Register) -> None:
+    from graspaff_perception.grasp_pose import DominantPlane, DominantPlaneConfig
+
+    register("dominant_plane", DominantPlane, DominantPlaneConfig)
+
+
+@hookimpl
+def register_tasks(register: Register) -> None:
+    from graspaff_perception.tasks import (
+        EvalPerception,
+        EvalPerceptionConfig,
+        TrainPerception,
+        TrainPerceptionConfig,
+    )
+
+    register("train_perception", TrainPerception, TrainPerceptionConfig)
+    register("eval_perception", EvalPerception, EvalPerceptionConfig)

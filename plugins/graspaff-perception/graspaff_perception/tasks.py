@@ -1,0 +1,422 @@
+"""``task=train_perception`` and ``task=eval_perception``.
+
+``graspaff task=train_perception`` renders the datasets, trains the region SVM and the CNN and
+writes ``models/regions_svm.npz``, ``models/cnn.pt`` and ``models/cnn.json`` (the model card)
+into the package (or ``task.output``), with progress bars.
+
+``graspaff task=eval_perception eval.seed=S eval.n_images=N`` renders ``N`` images of unseen
+instances (instance seeds ``10_000 + 100·S + i // 30``, render seed ``S``) cycling through the
+catalogue's classes, runs the configured ``perception`` and ``regions`` implementations and
+writes ``perception_eval.json`` (atomically), ``confusion.png`` and ``regions_figure.png`` (the
+paper's Fig. 1/6: the head image with the predicted regions colour-coded and the top three
+(affordance, region) labels from the configured reasoner).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from omegaconf import DictConfig
+
+from graspaff.catalogue import VOCABULARY, load_catalogue
+from graspaff.registry import ConfigError, RunContext
+from graspaff.types import ATTRIBUTES, Labels, NoResult, Regions
+from graspaff_perception.frames import with_truth
+from graspaff_perception.metrics import PAPER_HAUSDORFF, SHAPE_CONTEXT
+from graspaff_perception.svm import atomic_write_bytes, atomic_write_text
+
+RESULT_FILE = "perception_eval.json"
+CONTEXTS = ("cubic", "cylindrical", "irregular", "spherical")
+REGION_COLOURS = {1: (230, 60, 60), 2: (60, 200, 80), 3: (70, 110, 240)}
+
+
+def _progress(ctx: RunContext, description: str) -> Any:
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    return Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("{task.fields[info]}"),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        console=ctx.console,
+        transient=False,
+        disable=ctx.console is None,
+    )
+
+
+# -- train -----------------------------------------------------------------------------------
+
+
+@dataclass
+class TrainPerceptionConfig:
+    regions: bool = True  # train the region SVM
+    cnn: bool = True  # train the CNN
+    region_instances: int = 10  # instances per class for the SVM
+    n_instances: int = 12  # CNN: training instances per class
+    views: int = 4  # CNN: renders per instance
+    test_instances: int = 3  # CNN: held-out instances per class (unseen seeds)
+    epochs: int = 12
+    width: int = 16
+    seed: int = 0
+    threads: int = 2
+    output: str = ""  # folder for the models; empty: the package's models/ (shipped)
+
+
+class TrainPerception:
+    def __init__(self, config: TrainPerceptionConfig) -> None:
+        self.config = config
+
+    def __call__(self, cfg: DictConfig, ctx: RunContext) -> dict[str, Any]:
+        import torch
+
+        from graspaff_perception import cnn as cnn_mod
+        from graspaff_perception.train_cnn import (
+            DatasetSpec,
+            TrainSettings,
+            evaluate,
+            load_or_generate,
+            model_card,
+            save_model,
+            train,
+        )
+        from graspaff_perception.train_regions import save_region_svm, train_region_svm
+
+        c = self.config
+        torch.set_num_threads(c.threads)
+        out = Path(c.output) if c.output else cnn_mod.MODEL_DIR
+        result: dict[str, Any] = {"output": str(out)}
+        with _progress(ctx, "train_perception") as bar:
+            if c.regions:
+                t = bar.add_task("region SVM: render + patches", total=None, info="")
+                res = train_region_svm(
+                    n_instances=c.region_instances,
+                    seed=c.seed,
+                    progress=lambda i, n: bar.update(t, completed=i, total=n, info=""),
+                )
+                save_region_svm(
+                    res,
+                    out / "regions_svm.npz",
+                    {"n_instances": c.region_instances, "seed": c.seed},
+                )
+                result["regions"] = {
+                    "n_views": res.n_views,
+                    "n_patches": res.n_patches,
+                    "train_accuracy": res.train_accuracy,
+                }
+            if c.cnn:
+                train_spec = DatasetSpec(n_instances=c.n_instances, views=c.views, seed=c.seed)
+                test_spec = DatasetSpec(
+                    n_instances=c.test_instances, views=2, seed=c.seed + 1, instance_offset=10_000
+                )
+                data = {}
+                for name, spec in (("train", train_spec), ("test", test_spec)):
+                    t = bar.add_task(f"CNN images ({name})", total=None, info="")
+
+                    def show(i: int, n: int, t: Any = t) -> None:
+                        bar.update(t, completed=i, total=n)
+
+                    data[name] = load_or_generate(spec, progress=show)
+                    bar.update(
+                        t, completed=len(data[name]["crops"]), total=len(data[name]["crops"])
+                    )
+                settings = TrainSettings(
+                    epochs=c.epochs, width=c.width, seed=c.seed, threads=c.threads
+                )
+                t = bar.add_task("CNN training", total=None, info="")
+                start = time.time()
+                model = train(
+                    data["train"],
+                    settings,
+                    progress=lambda i, n, loss: bar.update(
+                        t, completed=i, total=n, info=f"loss {loss:.3f}"
+                    ),
+                )
+                seconds = time.time() - start
+                ev = evaluate(model, data["test"])
+                card = model_card(
+                    train_spec,
+                    test_spec,
+                    settings,
+                    ev,
+                    len(data["train"]["crops"]),
+                    len(data["test"]["crops"]),
+                    seconds,
+                )
+                save_model(model, out / "cnn.pt", card)
+                result["cnn"] = {"accuracy": ev["accuracy"], "mean_accuracy": ev["mean_accuracy"]}
+        atomic_write_text(
+            Path(ctx.output_dir) / "train_perception.json", json.dumps(result, indent=1)
+        )
+        if ctx.console is not None:
+            ctx.console.print_json(json.dumps(result))
+        return result
+
+
+# -- eval ------------------------------------------------------------------------------------
+
+
+@dataclass
+class EvalPerceptionConfig:
+    width: int = 320
+    height: int = 240
+    n_distractors: int = 1
+    n_figure: int = 4  # images in the Fig. 1/6-like figure
+    reasoner_labels: bool = True  # top-3 (affordance, region) from cfg.reasoner in the figure
+
+
+def _eval_node(cfg: DictConfig) -> tuple[int, int]:
+    """``eval.seed`` and ``eval.n_images`` (the root schema checks their keys and types)."""
+    seed, n = int(cfg.eval.seed), int(cfg.eval.n_images)
+    if n < 1:
+        raise ConfigError(f"eval.n_images must be at least 1, got {n}")
+    return seed, n
+
+
+def _nan_to_none(x: float) -> float | None:
+    return None if math.isnan(x) else x
+
+
+class EvalPerception:
+    def __init__(self, config: EvalPerceptionConfig) -> None:
+        self.config = config
+
+    def __call__(self, cfg: DictConfig, ctx: RunContext) -> dict[str, Any]:
+        from graspaff_perception.render import Studio
+        from graspaff_perception.train_regions import view_hausdorff
+
+        seed, n_images = _eval_node(cfg)
+        c = self.config
+        perception = ctx.registries["perception"].build(cfg.perception or "cnn")
+        regions_impl = ctx.registries["regions"].build(cfg.regions or "patches")
+        cat = load_catalogue()
+        names = list(cat)
+        studio = Studio(c.width, c.height)
+        rng = np.random.default_rng([seed, 11])
+        conf = {a: np.zeros((len(VOCABULARY[a]),) * 2, np.int64) for a in ATTRIBUTES}
+        correct = {a: 0 for a in ATTRIBUTES}
+        n_labelled = 0
+        d3: dict[str, list[float]] = {k: [] for k in CONTEXTS}
+        d2: dict[str, list[float]] = {k: [] for k in CONTEXTS}
+        failures: dict[str, int] = {}
+        figure_items: list[dict[str, Any]] = []
+        with _progress(ctx, "eval_perception") as bar:
+            t = bar.add_task("render + perceive", total=n_images, info="")
+            for i in range(n_images):
+                name = names[(i + seed) % len(names)]
+                cls = cat[name]
+                inst = 10_000 + 100 * seed + i // len(names)
+                lf = studio.render(
+                    name,
+                    inst,
+                    rng,
+                    material=str(rng.choice(cls.materials)),
+                    texture=str(rng.choice(cls.textures)),
+                    n_distractors=c.n_distractors,
+                    distractor_pool=names,
+                )
+                frame = with_truth(lf.frame, lf.truth())
+                labels = perception(frame)
+                if isinstance(labels, NoResult):
+                    failures[str(labels)] = failures.get(str(labels), 0) + 1
+                else:
+                    n_labelled += 1
+                    for a in ATTRIBUTES:
+                        p, y = labels.best(a), lf.values[a]
+                        correct[a] += int(p == y)
+                        conf[a][VOCABULARY[a].index(y), VOCABULARY[a].index(p)] += 1
+                if hasattr(regions_impl, "run"):
+                    regions, info = regions_impl.run(frame)
+                else:
+                    regions, info = regions_impl(frame), {}
+                if isinstance(regions, NoResult):
+                    failures[str(regions)] = failures.get(str(regions), 0) + 1
+                got = view_hausdorff(lf, regions, info)
+                if got is not None:
+                    ctx_name = SHAPE_CONTEXT[cls.shape]
+                    d3[ctx_name].append(got[0])
+                    d2[ctx_name].append(got[1])
+                if len(figure_items) < c.n_figure and isinstance(regions, Regions):
+                    figure_items.append(
+                        {
+                            "frame": frame,
+                            "regions": regions,
+                            "info": info,
+                            "labels": labels,
+                            "name": name,
+                            "values": lf.values,
+                        }
+                    )
+                bar.update(t, advance=1, info=name)
+        acc = {a: (correct[a] / n_labelled if n_labelled else 0.0) for a in ATTRIBUTES}
+        mean = lambda v: _nan_to_none(float(np.mean(v))) if v else None  # noqa: E731
+        result = {
+            "attribute_accuracy": acc,
+            "mean_accuracy": float(np.mean(list(acc.values()))),
+            "hausdorff": {k: mean(d3[k]) for k in CONTEXTS},
+            "hausdorff_2d": {k: mean(d2[k]) for k in CONTEXTS},
+            "hausdorff_paper": dict(PAPER_HAUSDORFF),
+            "n_views_per_context": {k: len(d3[k]) for k in CONTEXTS},
+            "n_images": n_images,
+            "seed": seed,
+            "perception": str((cfg.perception or {}).get("name", "cnn")),
+            "regions": str((cfg.regions or {}).get("name", "patches")),
+            "failures": failures,
+        }
+        out = Path(ctx.output_dir)
+        atomic_write_text(out / RESULT_FILE, json.dumps(result, indent=1) + "\n")
+        save_confusion(conf, out / "confusion.png")
+        if figure_items:
+            top3 = (
+                _reasoner_top3(cfg, ctx, [it["labels"] for it in figure_items])
+                if c.reasoner_labels
+                else None
+            )
+            save_regions_figure(figure_items, top3, out / "regions_figure.png")
+        if ctx.console is not None:
+            ctx.console.print_json(json.dumps(result))
+        return result
+
+
+def _reasoner_top3(
+    cfg: DictConfig, ctx: RunContext, labels: list[Any]
+) -> list[list[tuple[str, int, float]]] | None:
+    """Top three (affordance, region, p) per image from cfg.reasoner, or None if unavailable."""
+    try:
+        from graspaff.data import resolve_worlds
+
+        ds = cfg.dataset
+        worlds, _ = resolve_worlds(
+            ds.name, ds.path, n_worlds=ds.n_worlds, seed=ds.seed, noise=ds.noise
+        )
+        reasoner = ctx.registries["reasoner"].build(cfg.reasoner)
+        reasoner.fit(
+            worlds, [str(a) for a in cfg.features.attributes], np.random.default_rng(int(cfg.seed))
+        )
+        out = []
+        for lab in labels:
+            if isinstance(lab, Labels):
+                out.append(reasoner.predict(lab).ranked()[:3])
+            else:
+                out.append([])
+        return out
+    except Exception as exc:  # the figure still shows the regions
+        if ctx.console is not None:
+            ctx.console.print(
+                f"[yellow]no reasoner labels in the figure:[/] {type(exc).__name__}: {exc}"
+            )
+        return None
+
+
+def _png(fig: Any) -> bytes:
+    import io
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    return buf.getvalue()
+
+
+def save_confusion(conf: Mapping[str, np.ndarray], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(conf), figsize=(4.2 * len(conf), 4.4))
+    for ax, (a, m) in zip(axes, conf.items(), strict=True):
+        norm = m / np.maximum(m.sum(axis=1, keepdims=True), 1)
+        ax.imshow(norm, cmap="Blues", vmin=0, vmax=1)
+        ticks = list(VOCABULARY[a])
+        ax.set_xticks(range(len(ticks)), ticks, rotation=60, ha="right", fontsize=7)
+        ax.set_yticks(range(len(ticks)), ticks, fontsize=7)
+        for (r, col), v in np.ndenumerate(m):
+            if v:
+                ax.text(
+                    col,
+                    r,
+                    str(v),
+                    ha="center",
+                    va="center",
+                    fontsize=6,
+                    color="white" if norm[r, col] > 0.5 else "black",
+                )
+        acc = np.trace(m) / max(m.sum(), 1)
+        ax.set_title(f"{a} ({acc:.0%})", fontsize=9)
+        ax.set_xlabel("predicted", fontsize=7)
+        ax.set_ylabel("true", fontsize=7)
+    fig.tight_layout()
+    atomic_write_bytes(path, _png(fig))
+    plt.close(fig)
+
+
+def overlay_regions(
+    rgb: np.ndarray, pixels: np.ndarray, labels: np.ndarray, alpha: float = 0.55
+) -> np.ndarray:
+    img = rgb.astype(np.float64).copy()
+    for r, colour in REGION_COLOURS.items():
+        sel = pixels[labels == r]
+        if len(sel):
+            img[sel[:, 0], sel[:, 1]] = (1 - alpha) * img[sel[:, 0], sel[:, 1]] + alpha * np.array(
+                colour
+            )
+    return img.astype(np.uint8)
+
+
+def save_regions_figure(
+    items: list[dict[str, Any]], top3: list[list[tuple[str, int, float]]] | None, path: Path
+) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Patch
+
+    fig, axes = plt.subplots(1, len(items), figsize=(4.6 * len(items), 4.6), squeeze=False)
+    for k, (ax, it) in enumerate(zip(axes[0], items, strict=True)):
+        frame, info = it["frame"], it["info"]
+        rgb = np.asarray(frame.rgb)
+        if "pixels" in info and "point_labels" in info:
+            img = overlay_regions(rgb, info["pixels"], info["point_labels"])
+            pix = info["pixels"]  # zoom on the object (2.5x its box) so the regions are legible
+            cy, cx = (pix.min(0) + pix.max(0)) / 2
+            half = max(np.ptp(pix, axis=0).max() * 1.25, 40)
+            y0, y1 = int(max(cy - half, 0)), int(min(cy + half, rgb.shape[0]))
+            x0, x1 = int(max(cx - half * 1.33, 0)), int(min(cx + half * 1.33, rgb.shape[1]))
+            img = img[y0:y1, x0:x1]
+        else:
+            img = rgb
+        ax.imshow(img)
+        ax.axis("off")
+        lab = it["labels"]
+        seen = (
+            ", ".join(f"{lab.best(a)}" for a in ATTRIBUTES) if isinstance(lab, Labels) else str(lab)
+        )
+        lines = [f"{it['name']}: {seen}"]
+        if top3 is not None and top3[k]:
+            lines += [
+                f"{i + 1}. ({a}, region {r}) p={p:.2f}" for i, (a, r, p) in enumerate(top3[k])
+            ]
+        ax.set_title("\n".join(lines), fontsize=8, loc="left")
+    handles = [
+        Patch(color=(c[0] / 255, c[1] / 255, c[2] / 255), label=f"region {r}")
+        for r, c in REGION_COLOURS.items()
+    ]
+    fig.legend(handles=handles, loc="lower center", ncol=3, fontsize=8)
+    fig.tight_layout(rect=(0, 0.05, 1, 1))
+    atomic_write_bytes(path, _png(fig))
+    plt.close(fig)

@@ -1,0 +1,231 @@
+"""The CNN's image dataset (rendered) and its training and evaluation.
+
+Dataset: every catalogue class; per class ``n_instances`` instances (instance seeds from
+``instance_offset``), each with a material and texture drawn uniformly from the class's lists,
+rendered ``views`` times in one of the class's locations with random pose, lighting, camera
+jitter and 0-2 distractor objects.  Training instances use seeds ``0..``; held-out ones
+``10_000..`` (unseen instances) with a different render seed (unseen poses, lights, cameras).
+Datasets are cached as ``.npz`` under ``~/.cache/graspaff/perception`` (atomic writes).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import os
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from graspaff.catalogue import VOCABULARY, load_catalogue
+from graspaff_perception.cnn import HEADS, AttributeNet, crop_box, crop_image, prepare, scene_image
+from graspaff_perception.render import Studio
+from graspaff_perception.svm import atomic_write_bytes, atomic_write_text
+
+Progress = Callable[[int, int], None]
+DATA_VERSION = "1"
+
+
+def cache_dir() -> Path:
+    root = Path(os.environ.get("GRASPAFF_CACHE", Path.home() / ".cache" / "graspaff"))
+    return root / "perception"
+
+
+@dataclass(frozen=True)
+class DatasetSpec:
+    n_instances: int = 12
+    views: int = 4
+    seed: int = 0  # render seed
+    instance_offset: int = 0
+    width: int = 160
+    height: int = 120
+    max_distractors: int = 2
+
+    def key(self) -> str:
+        text = json.dumps({**asdict(self), "v": DATA_VERSION}, sort_keys=True)
+        return hashlib.sha1(text.encode()).hexdigest()[:12]
+
+
+def generate(
+    spec: DatasetSpec,
+    classes: Sequence[str] | None = None,
+    progress: Progress | None = None,
+    studio: Studio | None = None,
+) -> dict[str, np.ndarray]:
+    cat = load_catalogue()
+    names = list(classes or cat)
+    studio = studio or Studio(spec.width, spec.height)
+    rng = np.random.default_rng([spec.seed, 7])
+    crops: list[np.ndarray] = []
+    scenes: list[np.ndarray] = []
+    objects: list[str] = []
+    labels: dict[str, list[int]] = {a: [] for a in HEADS}
+    total = len(names) * spec.n_instances * spec.views
+    done = 0
+    for inst in range(spec.instance_offset, spec.instance_offset + spec.n_instances):
+        for name in names:
+            cls = cat[name]
+            material = str(rng.choice(cls.materials))
+            texture = str(rng.choice(cls.textures))
+            for _ in range(spec.views):
+                lf = studio.render(
+                    name,
+                    inst,
+                    rng,
+                    material=material,
+                    texture=texture,
+                    n_distractors=int(rng.integers(spec.max_distractors + 1)),
+                    distractor_pool=names,
+                    distance=(0.4, 0.8),
+                )
+                f = lf.frame
+                box = crop_box(f.segmentation == f.target_id)
+                done += 1
+                if box is None:
+                    continue
+                crops.append(crop_image(f.rgb, box))
+                scenes.append(scene_image(f.rgb))
+                for a in HEADS:
+                    labels[a].append(VOCABULARY[a].index(lf.values[a]))
+                objects.append(name)
+                if progress:
+                    progress(done, total)
+    return {
+        "crops": np.stack(crops),
+        "scenes": np.stack(scenes),
+        **{f"y_{a}": np.array(v, np.int64) for a, v in labels.items()},
+        "objects": np.array(objects),
+    }
+
+
+def load_or_generate(spec: DatasetSpec, progress: Progress | None = None) -> dict[str, np.ndarray]:
+    path = cache_dir() / f"images-{spec.key()}.npz"
+    if path.exists():
+        with np.load(path, allow_pickle=False) as f:
+            return {k: f[k] for k in f.files}
+    data = generate(spec, progress=progress)
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **data)  # type: ignore[arg-type]
+    atomic_write_bytes(path, buf.getvalue())
+    return data
+
+
+@dataclass
+class TrainSettings:
+    epochs: int = 12
+    batch: int = 64
+    lr: float = 3e-3
+    weight_decay: float = 1e-4
+    width: int = 16
+    seed: int = 0
+    threads: int = 2
+
+
+def _augment(
+    crops: torch.Tensor, scenes: torch.Tensor, g: torch.Generator
+) -> tuple[torch.Tensor, torch.Tensor]:
+    n = crops.shape[0]
+    flip = torch.rand(n, generator=g) < 0.5
+    crops = torch.where(flip[:, None, None, None], crops.flip(3), crops)
+    gain = 1 + 0.15 * (torch.rand(n, 1, 1, 1, generator=g) - 0.5)
+    bias = 0.1 * (torch.rand(n, 1, 1, 1, generator=g) - 0.5)
+    crops = (crops * gain + bias).clamp(-1, 1)
+    # small random translation of the crop (detection jitter)
+    dx, dy = (int(v) for v in torch.randint(-3, 4, (2,), generator=g))
+    crops = torch.roll(crops, shifts=(dy, dx), dims=(2, 3))
+    sgain = 1 + 0.15 * (torch.rand(n, 1, 1, 1, generator=g) - 0.5)
+    return crops, (scenes * sgain).clamp(-1, 1)
+
+
+def train(
+    data: dict[str, np.ndarray],
+    settings: TrainSettings,
+    progress: Callable[[int, int, float], None] | None = None,
+) -> AttributeNet:
+    torch.manual_seed(settings.seed)
+    torch.set_num_threads(settings.threads)
+    g = torch.Generator().manual_seed(settings.seed)
+    model = AttributeNet(settings.width)
+    crops, scenes = prepare(data["crops"], data["scenes"])
+    ys = {a: torch.from_numpy(data[f"y_{a}"]) for a in HEADS}
+    n = crops.shape[0]
+    steps = settings.epochs * ((n + settings.batch - 1) // settings.batch)
+    opt = torch.optim.AdamW(model.parameters(), lr=settings.lr, weight_decay=settings.weight_decay)
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=settings.lr, total_steps=steps)
+    loss_fn = nn.CrossEntropyLoss(label_smoothing=0.05)
+    step = 0
+    for _ in range(settings.epochs):
+        model.train()
+        order = torch.randperm(n, generator=g)
+        for i in range(0, n, settings.batch):
+            idx = order[i : i + settings.batch]
+            c, s = _augment(crops[idx], scenes[idx], g)
+            out = model(c, s)
+            loss = sum(loss_fn(out[a], ys[a][idx]) for a in HEADS)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            sched.step()
+            step += 1
+            if progress:
+                progress(step, steps, float(loss))
+    model.eval()
+    return model
+
+
+def evaluate(model: AttributeNet, data: dict[str, np.ndarray], batch: int = 256) -> dict[str, Any]:
+    """Accuracy per attribute and confusion matrices (rows truth, columns prediction)."""
+    preds: dict[str, list[np.ndarray]] = {a: [] for a in HEADS}
+    model.eval()
+    with torch.inference_mode():
+        for i in range(0, len(data["crops"]), batch):
+            out = model(*prepare(data["crops"][i : i + batch], data["scenes"][i : i + batch]))
+            for a in HEADS:
+                preds[a].append(out[a].argmax(1).numpy())
+    acc, conf = {}, {}
+    for a in HEADS:
+        p, y = np.concatenate(preds[a]), data[f"y_{a}"]
+        acc[a] = float((p == y).mean())
+        k = len(VOCABULARY[a])
+        m = np.zeros((k, k), np.int64)
+        np.add.at(m, (y, p), 1)
+        conf[a] = m
+    return {"accuracy": acc, "mean_accuracy": float(np.mean(list(acc.values()))), "confusion": conf}
+
+
+def save_model(model: AttributeNet, path: Path, card: dict[str, Any]) -> None:
+    buf = io.BytesIO()
+    torch.save(model.state_dict(), buf)
+    atomic_write_bytes(path, buf.getvalue())
+    atomic_write_text(path.with_suffix(".json"), json.dumps(card, indent=2) + "\n")
+
+
+def model_card(
+    train_spec: DatasetSpec,
+    test_spec: DatasetSpec,
+    settings: TrainSettings,
+    result: dict[str, Any],
+    n_train: int,
+    n_test: int,
+    seconds: float,
+) -> dict[str, Any]:
+    return {
+        "model": "AttributeNet (ResNet-style, trained from scratch)",
+        "width": settings.width,
+        "classes": {a: list(VOCABULARY[a]) for a in HEADS},
+        "train_data": {**asdict(train_spec), "n_images": n_train},
+        "test_data": {**asdict(test_spec), "n_images": n_test},
+        "training": asdict(settings),
+        "accuracy_unseen_instances": result["accuracy"],
+        "mean_accuracy_unseen_instances": result["mean_accuracy"],
+        "train_seconds": round(seconds, 1),
+        "created": time.strftime("%Y-%m-%dT%H:%M:%S"),
+        "command": "graspaff task=train_perception",
+    }

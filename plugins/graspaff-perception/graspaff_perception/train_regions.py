@@ -1,0 +1,197 @@
+"""Training and evaluating the region SVM of ``regions=patches`` on rendered catalogue objects.
+
+Training views: every catalogue class, instance seeds ``0..n_instances-1`` (+ ``seed`` offset),
+rendered in the :class:`~graspaff_perception.render.Studio` with random pose, light, camera.
+Each view is decomposed into patches exactly as at run time, and each patch is labelled with
+the majority ground-truth region of its points (from the models' per-part region labels).
+Evaluation uses unseen instance seeds (``10_000 + ...``) and reports d_h per shape context.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from graspaff.catalogue import load_catalogue
+from graspaff.types import FloatArray, NoResult, Regions
+from graspaff_perception.metrics import (
+    SHAPE_CONTEXT,
+    project_to_image,
+    region_hausdorff,
+    region_rectangle_hausdorff,
+)
+from graspaff_perception.patches import (
+    Patches,
+    PatchesConfig,
+    decompose,
+    downsample,
+    patch_features,
+    segment_target,
+)
+from graspaff_perception.render import LabelledFrame, Studio
+from graspaff_perception.svm import RbfSvm, fit_rbf_svm
+
+EVAL_INSTANCE_OFFSET = 10_000
+Progress = Callable[[int, int], None]
+
+
+def views(
+    classes: Sequence[str],
+    instance_seeds: Iterable[int],
+    render_seed: int,
+    studio: Studio | None = None,
+    n_distractors: int = 0,
+) -> Iterable[LabelledFrame]:
+    studio = studio or Studio(320, 240)
+    rng = np.random.default_rng(render_seed)
+    pool = list(load_catalogue())
+    for inst in instance_seeds:
+        for name in classes:
+            yield studio.render(name, inst, rng, n_distractors=n_distractors, distractor_pool=pool)
+
+
+def patch_dataset(lf: LabelledFrame, config: PatchesConfig) -> tuple[FloatArray, np.ndarray] | None:
+    """Features and majority ground-truth region of every patch of one view."""
+    seg = segment_target(lf.frame, config)
+    if isinstance(seg, NoResult):
+        return None
+    pts, pix = seg
+    truth = lf.region_mask[pix[:, 0], pix[:, 1]].astype(np.int64)
+    small = downsample(pts, config.max_points, config.seed)
+    dec = decompose(small, lf.frame.extrinsics[:3, 3], config, support_z=float(pts[:, 2].min()))
+    _, near = cKDTree(pts).query(dec.points, k=1)
+    point_truth = truth[near]
+    feats = patch_features(dec)
+    y = np.zeros(len(feats), np.int64)
+    for j in range(len(feats)):
+        counts = np.bincount(point_truth[dec.patch == j], minlength=4)
+        counts[0] = 0
+        y[j] = int(np.argmax(counts)) if counts.sum() else 0
+    keep = y > 0
+    return feats[keep], y[keep]
+
+
+@dataclass
+class RegionTrainResult:
+    svm: RbfSvm
+    n_views: int
+    n_patches: int
+    train_accuracy: float
+
+
+def train_region_svm(
+    n_instances: int = 8,
+    seed: int = 0,
+    config: PatchesConfig | None = None,
+    classes: Sequence[str] | None = None,
+    c: float = 10.0,
+    progress: Progress | None = None,
+) -> RegionTrainResult:
+    config = config or PatchesConfig()
+    classes = list(classes or load_catalogue())
+    xs, ys = [], []
+    total = n_instances * len(classes)
+    n_views = 0
+    for k, lf in enumerate(views(classes, range(seed, seed + n_instances), seed)):
+        got = patch_dataset(lf, config)
+        if got is not None and len(got[1]):
+            xs.append(got[0])
+            ys.append(got[1])
+            n_views += 1
+        if progress:
+            progress(k + 1, total)
+    x, y = np.concatenate(xs), np.concatenate(ys)
+    svm = fit_rbf_svm(x, y, c=c)
+    acc = float((svm.predict(x) == y).mean())
+    return RegionTrainResult(svm, n_views, len(y), acc)
+
+
+def view_hausdorff(
+    lf: LabelledFrame, regions: Regions | NoResult, info: dict[str, Any]
+) -> tuple[float, float] | None:
+    """Mean normalised d_h over regions (3-D and 2-D rectangles) of one view, or None when the
+    view has no target points at all."""
+    f = lf.frame
+    mask = np.asarray(f.segmentation) == f.target_id
+    from graspaff_perception.frames import finite_cloud
+
+    obj, pix = finite_cloud(f, mask)
+    if len(obj) < 20:
+        return None
+    truth_lab = lf.region_mask[pix[:, 0], pix[:, 1]]
+    truth = {r: obj[truth_lab == r] for r in (1, 2, 3)}
+    pred = (
+        {} if isinstance(regions, NoResult) else {r: g.points for r, g in regions.regions.items()}
+    )
+    d3 = region_hausdorff(pred, truth, obj)
+    uv_obj = project_to_image(obj, f)
+    d2 = region_rectangle_hausdorff(
+        {r: project_to_image(p, f) for r, p in pred.items()},
+        {r: uv_obj[truth_lab == r] for r in (1, 2, 3)},
+        uv_obj,
+    )
+    if not d3:
+        return None
+    return float(np.mean(list(d3.values()))), float(np.mean(list(d2.values())))
+
+
+def evaluate_regions(
+    patches: Patches,
+    n_instances: int = 2,
+    seed: int = 0,
+    classes: Sequence[str] | None = None,
+    progress: Progress | None = None,
+    n_distractors: int = 0,
+) -> dict[str, Any]:
+    """Mean d_h (3-D and 2-D) per shape context on unseen instances; per-class means too."""
+    cat = load_catalogue()
+    classes = list(classes or cat)
+    seeds = range(EVAL_INSTANCE_OFFSET + seed, EVAL_INSTANCE_OFFSET + seed + n_instances)
+    per_ctx: dict[str, list[tuple[float, float]]] = {}
+    per_class: dict[str, list[tuple[float, float]]] = {}
+    failures: dict[str, int] = {}
+    total = n_instances * len(classes)
+    for k, lf in enumerate(
+        views(classes, seeds, EVAL_INSTANCE_OFFSET + seed, n_distractors=n_distractors)
+    ):
+        regions, info = patches.run(lf.frame)
+        if isinstance(regions, NoResult):
+            failures[regions.reason] = failures.get(regions.reason, 0) + 1
+        got = view_hausdorff(lf, regions, info)
+        if got is not None:
+            ctx = SHAPE_CONTEXT[cat[lf.object_name].shape]
+            per_ctx.setdefault(ctx, []).append(got)
+            per_class.setdefault(lf.object_name, []).append(got)
+        if progress:
+            progress(k + 1, total)
+    mean = lambda v, i: float(np.mean([t[i] for t in v])) if v else float("nan")  # noqa: E731
+    return {
+        "hausdorff": {
+            c: mean(per_ctx.get(c, []), 0)
+            for c in ("cubic", "cylindrical", "irregular", "spherical")
+        },
+        "hausdorff_2d": {
+            c: mean(per_ctx.get(c, []), 1)
+            for c in ("cubic", "cylindrical", "irregular", "spherical")
+        },
+        "per_class": {n: [mean(v, 0), mean(v, 1)] for n, v in sorted(per_class.items())},
+        "n_views": sum(len(v) for v in per_ctx.values()),
+        "failures": failures,
+    }
+
+
+def save_region_svm(result: RegionTrainResult, path: Path, meta: dict[str, Any]) -> None:
+    result.svm.save(
+        path,
+        {
+            **meta,
+            "n_views": result.n_views,
+            "n_patches": result.n_patches,
+            "train_accuracy": result.train_accuracy,
+        },
+    )

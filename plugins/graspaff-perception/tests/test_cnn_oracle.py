@@ -1,0 +1,67 @@
+import dataclasses
+
+import numpy as np
+import pytest
+from graspaff_perception.cnn import DEFAULT_WEIGHTS, CnnConfig, CnnPerception, crop_box, object_crop
+from graspaff_perception.frames import with_truth
+from graspaff_perception.oracle import OracleConfig, OraclePerception
+from graspaff_perception.synthetic import blank_frame, box_scene_frame
+
+from graspaff.catalogue import VOCABULARY
+from graspaff.types import Labels, NoResult
+
+needs_weights = pytest.mark.skipif(not DEFAULT_WEIGHTS.exists(), reason="no shipped CNN weights")
+
+
+def test_crop_box_is_square_and_padded() -> None:
+    mask = np.zeros((50, 60), bool)
+    mask[10:20, 30:50] = True
+    x0, y0, x1, y1 = crop_box(mask)  # type: ignore[misc]
+    assert x1 - x0 == y1 - y0 and x1 - x0 > 20
+    assert object_crop(box_scene_frame()).shape == (64, 64, 3)  # type: ignore[union-attr]
+
+
+@needs_weights
+def test_cnn_scores_every_vocabulary_value() -> None:
+    labels = CnnPerception(CnnConfig())(box_scene_frame())
+    assert isinstance(labels, Labels)
+    for a, values in VOCABULARY.items():
+        assert set(labels.scores[a]) == set(values)
+        assert sum(labels.scores[a].values()) == pytest.approx(1.0, abs=1e-5)
+
+
+@needs_weights
+def test_cnn_bad_images_give_typed_no_results() -> None:
+    stage = CnnPerception(CnnConfig())
+    frame = blank_frame()
+    for bad in (
+        np.zeros((60, 80), np.uint8),
+        np.zeros((60, 80, 4), np.uint8),
+        np.zeros((60, 80, 3), np.float64),
+        np.zeros((2, 2, 3), np.uint8),
+    ):
+        got = stage(dataclasses.replace(frame, rgb=bad))  # type: ignore[arg-type]
+        assert isinstance(got, NoResult) and got.reason == "bad image", got
+    got = CnnPerception(CnnConfig(mask_fallback="none"))(frame)
+    assert isinstance(got, NoResult) and got.reason == "no object found"
+
+
+def test_cnn_without_weights_is_a_no_result(tmp_path) -> None:
+    got = CnnPerception(CnnConfig(weights=str(tmp_path / "x.pt")))(box_scene_frame())
+    assert isinstance(got, NoResult) and got.reason == "no model"
+
+
+def test_oracle_reads_the_frame_truth() -> None:
+    values = {
+        "shape": "cube",
+        "material": "cardboard",
+        "texture": "smooth",
+        "category": "crockery",
+        "location": "kitchen",
+    }
+    base = box_scene_frame()
+    labels = OraclePerception(OracleConfig())(with_truth(base, {"values": values}))
+    assert isinstance(labels, Labels) and labels.top() == values
+    assert set(labels.scores["shape"]) == set(VOCABULARY["shape"])
+    missing = OraclePerception(OracleConfig())(base)
+    assert isinstance(missing, NoResult) and missing.reason == "no ground truth"

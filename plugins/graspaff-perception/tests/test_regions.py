@@ -1,0 +1,126 @@
+import dataclasses
+
+import numpy as np
+import pytest
+from graspaff_perception.geometry import euclidean_clusters, pca_plane, ransac_plane
+from graspaff_perception.patches import (
+    N_FEATURES,
+    Patches,
+    PatchesConfig,
+    clean_components,
+    decompose,
+    patch_features,
+    segment_target,
+)
+from graspaff_perception.synthetic import blank_frame, box_scene_frame
+
+from graspaff.types import NoResult, Regions
+
+
+def test_ransac_finds_the_support_plane() -> None:
+    rng = np.random.default_rng(0)
+    table = np.column_stack(
+        [rng.uniform(-0.3, 0.3, 2000), rng.uniform(-0.3, 0.3, 2000), rng.normal(0, 0.001, 2000)]
+    )
+    blob = rng.normal([0, 0, 0.05], 0.02, (300, 3))
+    found = ransac_plane(
+        np.vstack([table, blob]), 0.005, rng, up=np.array([0, 0, 1.0]), max_tilt_deg=20
+    )
+    assert found is not None
+    plane, inliers = found
+    np.testing.assert_allclose(plane.normal, [0, 0, 1], atol=0.01)
+    assert inliers[:2000].mean() > 0.99 and inliers[2000:].mean() < 0.2
+
+
+def test_euclidean_clusters_split_separate_blobs() -> None:
+    rng = np.random.default_rng(1)
+    a = rng.normal([0, 0, 0], 0.005, (200, 3))
+    b = rng.normal([0.2, 0, 0], 0.005, (100, 3))
+    clusters = euclidean_clusters(np.vstack([a, b]), 0.03)
+    assert [len(c) for c in clusters[:2]] == [200, 100]
+
+
+def test_pca_plane_of_tilted_patch() -> None:
+    rng = np.random.default_rng(2)
+    uv = rng.uniform(-1, 1, (200, 2))
+    n = np.array([1.0, 1.0, 1.0]) / np.sqrt(3)
+    e1 = np.array([1.0, -1.0, 0.0]) / np.sqrt(2)
+    e2 = np.cross(n, e1)
+    plane = pca_plane(uv[:, :1] * e1 + uv[:, 1:] * 0.3 * e2)
+    assert abs(plane.normal @ n) == pytest.approx(1.0, abs=1e-9)
+    assert abs(plane.axes[0] @ e1) == pytest.approx(1.0, abs=1e-3)
+
+
+@pytest.mark.parametrize("use_mask", [True, False])
+def test_segmentation_of_a_box_on_a_table(use_mask: bool) -> None:
+    frame = box_scene_frame()
+    got = segment_target(frame, PatchesConfig(use_sim_mask=use_mask))
+    assert not isinstance(got, NoResult), got
+    pts, pix = got
+    in_mask = frame.segmentation[pix[:, 0], pix[:, 1]] == 7
+    assert in_mask.mean() > 0.97
+    assert len(pts) > 0.9 * (frame.segmentation == 7).sum()
+
+
+def test_decomposition_covers_every_point_with_small_patches() -> None:
+    frame = box_scene_frame()
+    pts, _ = segment_target(frame, PatchesConfig())  # type: ignore[misc]
+    cfg = PatchesConfig()
+    dec = decompose(pts, frame.extrinsics[:3, 3], cfg)
+    assert dec.patch.shape == (len(pts),)
+    sizes = np.bincount(dec.patch)
+    assert sizes.min() > 0 and len(sizes) >= 4
+    feats = patch_features(dec)
+    assert feats.shape == (len(sizes), N_FEATURES) and np.isfinite(feats).all()
+
+
+def test_clean_components_relabels_strays() -> None:
+    rng = np.random.default_rng(3)
+    pts = np.vstack(
+        [
+            rng.uniform(0, 0.05, (300, 3)) * [1, 1, 0.1],
+            rng.uniform(0, 0.05, (300, 3)) * [1, 1, 0.1] + [0.06, 0, 0],
+        ]
+    )
+    labels = np.array([1] * 300 + [2] * 300)
+    labels[310:315] = 1  # a stray piece of region 1 inside region 2... adjacent points
+    far = np.flatnonzero(np.linalg.norm(pts - [0.09, 0.025, 0.0], axis=1) < 0.004)
+    labels[far] = 1
+    cleaned = clean_components(pts, labels, 0.003)
+    assert (cleaned[far] == 2).all()
+    assert (cleaned[:300] == 1).all()
+
+
+def test_patches_stage_on_a_synthetic_box() -> None:
+    out = Patches(PatchesConfig())(box_scene_frame())
+    assert isinstance(out, Regions)
+    for r, region in out.regions.items():
+        assert r in (1, 2, 3) and len(region.points) >= 6
+        assert region.normal is not None and abs(np.linalg.norm(region.normal) - 1) < 1e-9
+
+
+def test_bad_inputs_give_typed_no_results() -> None:
+    stage = Patches(PatchesConfig(use_sim_mask=False))
+    empty = stage(blank_frame())
+    assert isinstance(empty, NoResult) and empty.reason == "empty cloud"
+    frame = blank_frame()
+    nan = dataclasses.replace(frame, depth=np.full(frame.depth.shape, np.nan))
+    assert isinstance(stage(nan), NoResult)
+    wrong = dataclasses.replace(frame, rgb=np.zeros((60, 80), np.uint8))
+    got = stage(wrong)
+    assert isinstance(got, NoResult) and got.reason == "bad image"
+    wrong_dtype = dataclasses.replace(frame, rgb=np.zeros((60, 80, 3), np.float32))
+    got = stage(wrong_dtype)
+    assert isinstance(got, NoResult) and got.reason == "bad image"
+    masked = Patches(PatchesConfig(use_sim_mask=True))(frame)  # target_id 0
+    assert isinstance(masked, NoResult) and masked.reason == "no object found"
+    assert isinstance(stage("not a frame"), NoResult)  # type: ignore[arg-type]
+    # a table and nothing on it
+    table_only = box_scene_frame(size=(0.0005, 0.0005, 0.0005))
+    got = stage(table_only)
+    assert isinstance(got, NoResult) and got.reason == "no object found"
+
+
+def test_missing_model_is_a_no_result(tmp_path) -> None:
+    got = Patches(PatchesConfig(model=str(tmp_path / "none.npz")))(box_scene_frame())
+    assert isinstance(got, NoResult) and got.reason == "no model"

@@ -1,0 +1,73 @@
+"""The tasks through graspaff's own config composition, with only the built-ins and this
+plugin loaded (so a half-installed neighbour plugin cannot break these tests)."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.sim
+
+
+def run(overrides: list[str], out: Path) -> dict:
+    pytest.importorskip("graspaff_sapien.objects")
+    import graspaff_perception.plugin
+    from hydra import compose, initialize_config_dir
+    from hydra.core.config_store import ConfigStore
+    from hydra.core.global_hydra import GlobalHydra
+
+    import graspaff.builtin
+    from graspaff.cli import config_dir, run_task
+    from graspaff.config import store_configs
+    from graspaff.plugins import get_plugin_manager, load_registries
+
+    pm = get_plugin_manager([graspaff.builtin, graspaff_perception.plugin], entry_points=False)
+    registries = load_registries(pm)
+    store_configs(registries, ConfigStore.instance())
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(str(config_dir()), version_base="1.3"):
+        cfg = compose("config", overrides=overrides)
+    from rich.console import Console
+
+    return run_task(cfg, registries, out, Console(quiet=True))
+
+
+def test_eval_perception_writes_json_and_figures(tmp_path: Path) -> None:
+    result = run(
+        [
+            "task=eval_perception",
+            "eval.seed=3",
+            "eval.n_images=2",
+            "task.n_figure=1",
+            "task.reasoner_labels=false",
+        ],
+        tmp_path,
+    )
+    saved = json.loads((tmp_path / "perception_eval.json").read_text())
+    assert saved["n_images"] == 2 and saved["seed"] == 3
+    assert set(saved["attribute_accuracy"]) == {
+        "shape",
+        "material",
+        "texture",
+        "category",
+        "location",
+    }
+    assert set(saved["hausdorff"]) == {"cubic", "cylindrical", "irregular", "spherical"}
+    assert result["mean_accuracy"] == saved["mean_accuracy"]
+    assert (tmp_path / "confusion.png").stat().st_size > 1000
+    assert (tmp_path / "regions_figure.png").stat().st_size > 1000
+
+
+def test_eval_perception_with_the_oracle(tmp_path: Path) -> None:
+    result = run(
+        ["task=eval_perception", "perception=oracle", "eval.n_images=1", "task.n_figure=0"],
+        tmp_path,
+    )
+    assert result["mean_accuracy"] == 1.0
+
+
+def test_eval_rejects_unknown_eval_keys(tmp_path: Path) -> None:
+    from hydra.errors import ConfigCompositionException
+
+    with pytest.raises(ConfigCompositionException, match="n_imgs"):
+        run(["task=eval_perception", "eval.n_imgs=3"], tmp_path)

@@ -4,8 +4,12 @@
         [--scenes kitchen,dining_room,office] [--classes mug,cup] [--all-regions]
 
 For every episode the grasp region is each of the class's graspable regions in turn when
-``--all-regions`` is given, else its first graspable region.  Prints success per class and per
-shape context, wall time per episode and physics steps per second (physics-only, no rendering).
+``--all-regions`` is given, else its first graspable region.  The grasp comes from the
+ground-truth patch and the object's labelled surface, with up to ``--attempts`` tries over
+alternative candidates (``graspaff_sapien.trials.grasp_region``).  Success is strict: the object
+lifted by at least 60 % of the 12 cm lift and still held after the hold period, by pads
+touching the target region.  Prints success per class, per shape, per shape x scene, the
+attempts used, wall time per episode and physics steps per second (physics only, no rendering).
 """
 
 from __future__ import annotations
@@ -15,12 +19,11 @@ import time
 from collections import defaultdict
 
 import numpy as np
-from graspaff_sapien.grasp_pose import grasp_pose_from_points
 from graspaff_sapien.scenes import Scene, make_scene_config
 from graspaff_sapien.send import SapienSend, SapienSendConfig
+from graspaff_sapien.trials import grasp_region
 
 from graspaff.catalogue import load_catalogue
-from graspaff.types import GripperPose
 
 
 def main() -> None:
@@ -29,6 +32,7 @@ def main() -> None:
     ap.add_argument("--scenes", default="kitchen,dining_room,office")
     ap.add_argument("--classes", default="")
     ap.add_argument("--all-regions", action="store_true")
+    ap.add_argument("--attempts", type=int, default=3)
     args = ap.parse_args()
     cat = load_catalogue()
     classes = [
@@ -37,6 +41,9 @@ def main() -> None:
     send = SapienSend(SapienSendConfig())
     per_class: dict[str, list[bool]] = defaultdict(list)
     per_shape: dict[str, list[bool]] = defaultdict(list)
+    per_shape_scene: dict[str, list[bool]] = defaultdict(list)
+    per_scene: dict[str, list[bool]] = defaultdict(list)
+    n_attempts: dict[int, int] = defaultdict(int)
     reasons: dict[str, int] = defaultdict(int)
     walls, steps, sim_walls = [], 0, 0.0
     for scene_name in args.scenes.split(","):
@@ -51,30 +58,37 @@ def main() -> None:
                 for seed in range(args.seeds):
                     t0 = time.perf_counter()
                     env = scene.initialize(seed, cls.name, region)
-                    pose = grasp_pose_from_points(
-                        env.region_points_world(region),
-                        env.world.support_top,
-                        np.array([0.0, -0.188]),
-                    )
-                    if isinstance(pose, GripperPose):
-                        r = send(pose, env)
-                        ok, reason = r.success, r.reason
-                        steps += int(r.extra.get("steps", 0))
-                        sim_walls += float(r.timings_s.get("simulate", 0.0))
-                    else:
-                        ok, reason = False, "invalid_pose"
+                    r, _pose = grasp_region(env, region, send, max_attempts=args.attempts)
+                    ok, reason = r.success, r.reason
+                    steps += int(r.extra.get("steps", 0))
+                    sim_walls += float(r.timings_s.get("simulate_all", 0.0))
+                    tries = len(r.extra.get("attempts", []))
+                    n_attempts[tries] += 1
                     walls.append(time.perf_counter() - t0)
                     per_class[cls.name].append(ok)
-                    per_shape[f"{cls.shape}/{scene_name}"].append(ok)
+                    per_shape[cls.shape].append(ok)
+                    per_shape_scene[f"{cls.shape}/{scene_name}"].append(ok)
+                    per_scene[scene_name].append(ok)
                     reasons[reason] += 1
-                    if not ok:
-                        print(f"  fail {scene_name} {cls.name} r{region} s{seed}: {reason}")
+                    if not ok or tries > 1:
+                        what = [a["reason"] for a in r.extra.get("attempts", [])]
+                        print(
+                            f"  {'fail' if not ok else 'ok  '} {scene_name} {cls.name} "
+                            f"r{region} s{seed}: {reason} tries={what} "
+                            f"{r.extra.get('detail', '')}"
+                        )
     print("\nsuccess per class:")
     for name, v in per_class.items():
         print(f"  {name:12s} {np.mean(v) * 100:5.1f}%  ({sum(v)}/{len(v)})")
-    print("success per shape/scene context:")
-    for name, v in sorted(per_shape.items()):
-        print(f"  {name:24s} {np.mean(v) * 100:5.1f}%  ({sum(v)}/{len(v)})")
+    for title, table in (
+        ("shape", per_shape),
+        ("scene", per_scene),
+        ("shape/scene context", per_shape_scene),
+    ):
+        print(f"success per {title}:")
+        for name, v in sorted(table.items()):
+            print(f"  {name:24s} {np.mean(v) * 100:5.1f}%  ({sum(v)}/{len(v)})")
+    print(f"attempts used: {dict(sorted(n_attempts.items()))}")
     allv = [x for v in per_class.values() for x in v]
     print(f"overall {np.mean(allv) * 100:.1f}% of {len(allv)} episodes; reasons {dict(reasons)}")
     print(

@@ -140,6 +140,26 @@ def assemble(
     ]
 
 
+def mean_affordance_auc(
+    truth: Sequence[str], affordances: Sequence[str], scores: FloatArray
+) -> tuple[float, dict[str, float]]:
+    """Mean one-vs-rest ROC AUC of ``scores`` ``(n, len(affordances))`` against ``truth``.
+
+    Only affordances with at least one positive and one negative world count; returns the
+    mean (NaN when none counts) and the AUC of each that did.  (The zero-shot metric; the
+    ``mln`` reasoner's inner cross-validation uses it too.)
+    """
+    from sklearn.metrics import roc_auc_score
+
+    y = np.asarray(truth)
+    per: dict[str, float] = {}
+    for k, a in enumerate(affordances):
+        positive = y == a
+        if positive.any() and not positive.all():
+            per[a] = float(roc_auc_score(positive, scores[:, k]))
+    return (float(np.mean(list(per.values()))) if per else float("nan")), per
+
+
 def smoothed_counts(
     values: Sequence[int], classes: Sequence[int], alpha: float = 1.0
 ) -> FloatArray:

@@ -41,20 +41,25 @@ the log-odds of the top pair against the posterior average.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy import optimize
+from sklearn.model_selection import GroupKFold
 
 from graspaff.data import PREDICATES
-from graspaff.mln import MLN, CompiledModel, Database, compile_mln, learn
+from graspaff.mln import MLN, CompiledModel, Database, Formula, compile_mln
 from graspaff.mln.ground import GroundModel
 from graspaff.mln.infer.network import QuerySet
+from graspaff.mln.learn import PLLProblem, pll_problem, single_threaded_blas
 from graspaff.reasoners.common import (
     FloatArray,
     ReasonerError,
     affordances_of,
+    mean_affordance_auc,
     parse_region,
 )
 from graspaff.types import GraspAffordance, Labels, World
@@ -85,7 +90,12 @@ _VARS: Mapping[str, str] = {
 class MLNConfig:
     """``+reasoner=mln``: the formula set, the prior, the learner."""
 
-    prior_sigma: float = 1.0  # std of the zero-mean Gaussian prior on every weight
+    prior_sigma: float = 1.0  # std of the Gaussian prior when no grid is searched
+    # candidate prior stds, chosen by signature-grouped cross-validation on the training worlds
+    # (mean one-vs-rest affordance ROC AUC of the held-out folds); [] = use prior_sigma
+    sigma_grid: list[float] = field(default_factory=lambda: [0.5, 1.0, 2.0, 4.0, 16.0])
+    cv_folds: int = 4
+    soft_evidence: str = "jeffrey"  # jeffrey | virtual | best: how scored labels enter
     method: str = "bpll"  # bpll | pll
     maxiter: int = 500
     affordance_pairs: list[list[str]] = field(default_factory=lambda: [["category", "location"]])
@@ -154,6 +164,12 @@ class MLNReasoner:
     name = "mln"
 
     def __init__(self, config: MLNConfig) -> None:
+        if config.soft_evidence not in ("jeffrey", "virtual", "best"):
+            raise ReasonerError(
+                f"mln: soft_evidence must be jeffrey, virtual or best, got {config.soft_evidence!r}"
+            )
+        if any(not s > 0 for s in config.sigma_grid):
+            raise ReasonerError(f"mln: every sigma_grid value must be positive: {config.sigma_grid}")
         if config.method not in ("bpll", "pll"):
             raise ReasonerError(f"mln: method must be bpll or pll, got {config.method!r}")
         if not config.prior_sigma > 0:
@@ -169,6 +185,8 @@ class MLNReasoner:
         self._queries: QuerySet | None = None
         self._query_order: np.ndarray = np.zeros(0, dtype=int)
         self._index: dict[str, list[int]] = {}
+        self.prior_sigma = config.prior_sigma  # the std used by the last fit
+        self.cv_scores: dict[float, float] = {}  # the last fit's mean held-out AUC per std
 
     # -- hooks for a KB with more evidence (svm_kb) ----------------------------------------
     def _extra_declarations(self) -> list[str]:
@@ -180,7 +198,9 @@ class MLNReasoner:
     def _extra_train_atoms(self, worlds: Sequence[World]) -> list[list[str]]:
         return [[] for _ in worlds]
 
-    def _extra_query_atoms(self, values: Sequence[Mapping[str, str]]) -> list[list[str]]:
+    def _extra_query_atoms(
+        self, values: Sequence[Mapping[str, Mapping[str, float]]]
+    ) -> list[list[str]]:
         return [[] for _ in values]
 
     # -- fitting ---------------------------------------------------------------------------
@@ -197,7 +217,7 @@ class MLNReasoner:
     def fit(
         self, worlds: Sequence[World], attributes: Sequence[str], rng: np.random.Generator
     ) -> None:
-        del rng  # BPLL with L-BFGS from zero weights is deterministic
+        del rng  # BPLL with L-BFGS from zero weights and GroupKFold are deterministic
         if not attributes:
             raise ReasonerError("mln: a feature set needs at least one attribute")
         clean = [w for w in worlds if parse_region(w.region) is not None]
@@ -214,17 +234,13 @@ class MLNReasoner:
             Database.from_atoms(world_atoms(w, attributes) + more)
             for w, more in zip(clean, extra, strict=True)
         ]
-        mln = MLN.from_text(text, source=f"<{self.name} templates>")
-        self.mln = learn(
-            mln,
-            databases,
-            method=self.config.method,
-            prior_sigma=self.config.prior_sigma,
-            maxiter=self.config.maxiter,
-        )
-        self.compiled = compile_mln(self.mln, self.mln.domains)
-        self.model = self.compiled.ground
-        space = self.model.space
+        templates = MLN.from_text(text, source=f"<{self.name} templates>")
+        domains = templates.collect_domains(databases)
+        # ground once: the compiled model's ground network serves learning (BPLL/PLL objective of
+        # graspaff.mln.learn), cross-validation and inference
+        self.compiled = compile_mln(templates, domains)
+        self.model = model = self.compiled.ground
+        space = model.space
         self._index = {
             x: [space.atom_index(PREDICATES[x], (OBJECT, v)) for v in self.vocabulary[x]]
             for x in self.attributes
@@ -245,6 +261,135 @@ class MLNReasoner:
         self._queries = queries
         self._query_order = np.array([queries.names.index(n) for n in names])
 
+        evidence = space.evidence_matrix(databases)
+        if ((evidence > 0) & (evidence < 1)).any():
+            raise ReasonerError(f"{self.name}: soft evidence in training worlds")
+        truth = np.nan_to_num(evidence, nan=0.0) > 0.5
+        unique, inverse = np.unique(truth, axis=0, return_inverse=True)
+        inverse = inverse.ravel()
+        blocks = space.blocks if self.config.method == "bpll" else space.binary_blocks
+        problem = pll_problem(model, unique, blocks)
+        initial = model.weights.copy()  # the templates' weights (#fixweight and hard ones kept)
+        sigma, self.cv_scores = self._select_sigma(problem, clean, truth, inverse, initial)
+        self.prior_sigma = sigma
+        counts = np.bincount(inverse, minlength=len(unique)).astype(float)
+        weights = self._learn_weights(problem, counts, sigma, initial)
+        model.weights = weights
+        self.mln = templates.copy(
+            formulas=[
+                Formula(f.body, float(w), f.fixweight)
+                for f, w in zip(model.formulas, weights, strict=True)
+            ],
+            domains=domains,
+        )
+        self.compiled.mln = self.mln
+
+    def _learn_weights(
+        self, problem: PLLProblem, counts: FloatArray, sigma: float, start: FloatArray
+    ) -> FloatArray:
+        """(B)PLL + Gaussian prior by L-BFGS-B, as :func:`graspaff.mln.learn`, for worlds counted
+        ``counts`` times (a fold's training worlds: the others count 0)."""
+        assert self.model is not None
+        weighted = dataclasses.replace(problem, multiplicity=counts)
+        free = ~self.model.fixed
+        base = np.where(self.model.hard, 0.0, start)
+        inv_var = 1.0 / sigma**2
+
+        def fun(theta: FloatArray) -> tuple[float, FloatArray]:
+            full = base.copy()
+            full[free] = theta
+            value, grad = weighted.objective(full)
+            return value + 0.5 * inv_var * float(theta @ theta), grad[free] + inv_var * theta
+
+        out = base.copy()
+        if free.any():
+            with single_threaded_blas():
+                result = optimize.minimize(
+                    fun,
+                    base[free],
+                    jac=True,
+                    method="L-BFGS-B",
+                    options={"maxiter": self.config.maxiter, "ftol": 1e-7, "gtol": 1e-6},
+                )
+            out[free] = result.x
+        return np.where(self.model.hard, start, out)
+
+    def _select_sigma(
+        self,
+        problem: PLLProblem,
+        worlds: Sequence[World],
+        truth: np.ndarray,
+        inverse: np.ndarray,
+        initial: FloatArray,
+    ) -> tuple[float, dict[float, float]]:
+        """The prior std of ``sigma_grid`` with the best mean held-out affordance AUC over
+        ``cv_folds`` folds grouped by object signature (so every held-out signature is unseen,
+        as in the zero-shot protocol).  Training worlds only; ties go to the smaller std."""
+        c = self.config
+        grid = sorted({float(s) for s in c.sigma_grid})
+        groups = np.array(["|".join(w.signature()) for w in worlds])
+        n_groups = len(set(groups.tolist()))
+        if len(grid) <= 1 or n_groups < 2 or c.cv_folds < 2:
+            return (grid[0] if grid else float(c.prior_sigma)), {}
+        assert self.model is not None
+        scores: dict[float, list[float]] = {s: [] for s in grid}
+        folds = GroupKFold(n_splits=min(c.cv_folds, n_groups))
+        for train, test in folds.split(truth, groups=groups):
+            counts = np.bincount(inverse[train], minlength=problem.multiplicity.size)
+            evidence, known = self._held_out_evidence(truth, train, test, worlds)
+            held = [worlds[i].affordance for i in test]
+            theta = initial
+            for sigma in grid:  # ascending: warm start from the stronger prior's solution
+                theta = self._learn_weights(problem, counts.astype(float), sigma, theta)
+                self.model.weights = theta
+                assert self.compiled is not None
+                joint = self.compiled.query_batch(evidence, self._queries, closed_world=False)
+                p = joint[:, self._query_order].reshape(len(test), len(self.affordances), -1)
+                auc, per = mean_affordance_auc(
+                    held, [self.affordances[k] for k in known], p.sum(axis=2)[:, known]
+                )
+                if per:
+                    scores[sigma].append(auc)
+        mean = {s: float(np.mean(v)) if v else float("nan") for s, v in scores.items()}
+        valid = {s: m for s, m in mean.items() if np.isfinite(m)}
+        if not valid:
+            return float(c.prior_sigma), mean
+        best = max(valid.values())
+        return min(s for s, m in valid.items() if m >= best - 1e-12), mean
+
+    def _held_out_evidence(
+        self,
+        truth: np.ndarray,
+        train: np.ndarray,
+        test: np.ndarray,
+        worlds: Sequence[World],
+    ) -> tuple[FloatArray, np.ndarray]:
+        """Evidence of a fold's held-out worlds as :meth:`predict` would build it for a reasoner
+        fitted on the fold's training worlds: affordance and region hidden (values the fold never
+        showed are false), attribute values the fold never showed unobserved (summed out over
+        the fold's values), the rest of the world (extra evidence) as it is."""
+        ev = truth[test].astype(float)
+        for x in (*self.attributes, "affordance", "region"):
+            if x == "affordance":
+                seen = {worlds[i].affordance for i in train}
+                values: Sequence[str] = self.affordances
+            elif x == "region":
+                seen = {worlds[i].region for i in train}
+                values = [str(r) for r in self.regions]
+            else:
+                seen = {worlds[i].values[x] for i in train}
+                values = self.vocabulary[x]
+            block = np.array(self._index[x])
+            unseen = np.array([v not in seen for v in values])
+            if x in ("affordance", "region"):
+                ev[:, block] = np.nan
+            else:
+                rows = [k for k, i in enumerate(test) if worlds[i].values[x] not in seen]
+                ev[np.ix_(rows, block)] = np.nan
+            ev[:, block[unseen]] = 0.0
+        known = np.array([a in {worlds[i].affordance for i in train} for a in self.affordances])
+        return ev, np.flatnonzero(known)
+
     def _before_fit(self, worlds: Sequence[World]) -> None:
         """Hook: fit whatever the extra evidence needs (svm_kb's ranking SVM)."""
 
@@ -260,13 +405,16 @@ class MLNReasoner:
             raise ReasonerError(f"{self.name}: predict before fit")
         values = [self._observed(lab) for lab in labels]
         evidence = self._evidence(values, self._extra_query_atoms(values))
+        soft = (evidence > 0) & (evidence < 1)
+        if self.config.soft_evidence == "jeffrey" and soft.any():
+            evidence = self._jeffrey(evidence, values)
         joint = self.compiled.query_batch(evidence, self._queries, closed_world=False)
         joint = np.clip(joint[:, self._query_order], 0.0, 1.0)
         shape = (len(self.affordances), len(self.regions))
         out = []
         for i in range(len(labels)):
             p = joint[i].reshape(shape)
-            why = self._explain(evidence[i], joint[i]) if explain else ()
+            why = self._explain(self._best_world(evidence[i], values[i]), joint[i]) if explain else ()
             out.append(
                 GraspAffordance(
                     self.affordances, self.regions, p, np.clip(p.sum(axis=1), 0.0, 1.0), why
@@ -274,23 +422,37 @@ class MLNReasoner:
             )
         return out
 
-    def _observed(self, labels: Labels) -> dict[str, str]:
-        """Each observed attribute's best value; a value never seen in training is dropped (the
-        attribute is then summed out like an unobserved one)."""
-        observed = {}
+    def _observed(self, labels: Labels) -> dict[str, dict[str, float]]:
+        """Each observed attribute's scores over the training vocabulary, normalised to sum 1
+        (a value never seen in training is dropped; an attribute left with no positive score
+        is unobserved and summed out).  ``soft_evidence=best`` keeps only the best value, as a
+        certain label."""
+        observed: dict[str, dict[str, float]] = {}
         for x in self.attributes:
             scores = labels.scores.get(x)
-            if scores and max(scores.values()) > 0:
+            if not scores or max(scores.values()) <= 0:
+                continue
+            if self.config.soft_evidence == "best":
                 best = labels.best(x)
                 if best in self.vocabulary[x]:
-                    observed[x] = best
+                    observed[x] = {best: 1.0}
+                continue
+            kept = {v: float(p) for v, p in scores.items() if v in self.vocabulary[x] and p > 0}
+            total = sum(kept.values())
+            if total > 0:
+                observed[x] = {v: p / total for v, p in kept.items()}
         return observed
 
     def _evidence(
-        self, values: Sequence[Mapping[str, str]], extra: Sequence[Sequence[str]]
+        self, values: Sequence[Mapping[str, Mapping[str, float]]], extra: Sequence[Sequence[str]]
     ) -> FloatArray:
-        """Evidence matrix for the engine: observed blocks one-hot, everything else unknown
-        (NaN) except the extra atoms' predicates, whose unlisted atoms are false."""
+        """Evidence matrix for the engine: unobserved blocks unknown (NaN), everything else
+        unknown too except the extra atoms' predicates, whose unlisted atoms are false.
+
+        An observed attribute with one value is hard evidence (one-hot).  Scores over several
+        values are *virtual evidence*: the engine turns soft evidence ``q`` on an atom into a
+        unit factor of weight ``log(q / (1 − q))``, so ``q = p / (1 + p)`` gives the block the
+        factor ``p`` (the likelihood ratio of the scores); values with score 0 are false."""
         assert self.model is not None
         space = self.model.space
         ev = np.full((len(values), space.n_atoms), np.nan)
@@ -298,14 +460,81 @@ class MLNReasoner:
         for pred in extra_preds:
             ev[:, space.predicate_atoms(pred)] = 0.0
         for i, v in enumerate(values):
-            for x, value in v.items():
+            for x, scores in v.items():
                 block = self._index[x]
-                ev[i, block] = 0.0
-                ev[i, block[self.vocabulary[x].index(value)]] = 1.0
+                vocab = self.vocabulary[x]
+                p = np.array([scores.get(value, 0.0) for value in vocab])
+                if (p > 0).sum() == 1:
+                    ev[i, block] = (p > 0).astype(float)
+                else:
+                    ev[i, block] = p / (1.0 + p)
             for text in extra[i]:
                 pred, args = text[: text.index("(")], text[text.index("(") + 1 : -1].split(",")
                 ev[i, space.atom_index(pred, args)] = 1.0
         return ev
+
+    def _jeffrey(
+        self,
+        evidence: FloatArray,
+        values: Sequence[Mapping[str, Mapping[str, float]]],
+        iterations: int = 100,
+        tol: float = 1e-7,
+    ) -> FloatArray:
+        """Soft evidence by Jeffrey's rule: rescale the virtual-evidence factors until every
+        scored attribute's posterior marginal equals its scores (iterative proportional fitting;
+        exact after one step when one attribute is scored).  With one scored attribute the
+        answer is the mixture ``Σ_v p(v) P(a, r | v, rest)``."""
+        assert self.compiled is not None
+        targets = np.full(evidence.shape, np.nan)
+        for i, v in enumerate(values):
+            for x, scores in v.items():
+                if sum(1 for p in scores.values() if p > 0) > 1:
+                    block = self._index[x]
+                    targets[i, block] = [scores.get(u, 0.0) for u in self.vocabulary[x]]
+        soft_rows = np.flatnonzero(np.isfinite(targets).any(axis=1))
+        blocks = [
+            np.array(self._index[x])
+            for x in self.attributes
+            if np.isfinite(targets[np.ix_(soft_rows, self._index[x])]).any()
+        ]
+        names = [self.model.space.names[a] for b in blocks for a in b]  # type: ignore[union-attr]
+        queries = self.compiled.queries(names)
+        columns = np.concatenate(blocks)
+        target = targets[np.ix_(soft_rows, columns)]
+        scored = np.isfinite(target) & (target > 0)
+        ev = evidence[soft_rows]
+        odds = np.where(scored, np.nan_to_num(target), 0.0)  # the block factors, start = scores
+        for _ in range(iterations):
+            ev[:, columns] = np.where(
+                scored, odds / (1.0 + odds), np.where(np.isfinite(target), 0.0, ev[:, columns])
+            )
+            marginal = self.compiled.query_batch(ev, queries, closed_world=False)
+            if np.nanmax(np.abs(np.where(scored, marginal - target, 0.0))) < tol:
+                break
+            odds = np.where(scored, odds * target / np.maximum(marginal, 1e-300), 0.0)
+            start = 0
+            for b in blocks:  # keep every block's factors on the scale of the scores
+                part = odds[:, start : start + len(b)]
+                total = part.sum(axis=1, keepdims=True)
+                odds[:, start : start + len(b)] = np.where(total > 0, part / total, part)
+                start += len(b)
+        out = evidence.copy()
+        ev[:, columns] = np.where(
+            scored, odds / (1.0 + odds), np.where(np.isfinite(target), 0.0, ev[:, columns])
+        )
+        out[soft_rows] = ev
+        return out
+
+    def _best_world(
+        self, evidence: FloatArray, values: Mapping[str, Mapping[str, float]]
+    ) -> FloatArray:
+        """``evidence`` with every scored attribute set to its best value (for the explanation)."""
+        out = evidence.copy()
+        for x, scores in values.items():
+            block = self._index[x]
+            out[block] = 0.0
+            out[block[self.vocabulary[x].index(max(scores, key=scores.__getitem__))]] = 1.0
+        return out
 
     def _explain(self, evidence: FloatArray, joint: FloatArray) -> tuple[tuple[str, float], ...]:
         """The ground formulas contributing most to the top pair: ``w·(n(top) − E[n])`` over the

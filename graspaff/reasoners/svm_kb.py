@@ -182,8 +182,10 @@ class SVMKB(MLNReasoner):
     def _extra_train_atoms(self, worlds: Sequence[World]) -> list[list[str]]:
         return self._rank_atoms(self._train_ranks)
 
-    def _extra_query_atoms(self, values: Sequence[Mapping[str, str]]) -> list[list[str]]:
+    def _extra_query_atoms(
+        self, values: Sequence[Mapping[str, Mapping[str, float]]]
+    ) -> list[list[str]]:
         if self.svm is None or self.svm.encoder is None:
             raise ReasonerError("svm_kb: predict before fit")
-        x = self.svm.encoder.labels([Labels.certain(v) for v in values])
+        x = self.svm.encoder.labels([Labels(v) for v in values])
         return self._rank_atoms(self.svm.ranks(x))

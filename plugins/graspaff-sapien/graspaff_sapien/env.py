@@ -186,7 +186,10 @@ def build_world(scene_def: Scene, spec: RobotSpec) -> World:
             _static_box(scene, (6.0, 0.05, 2.6), (0.0, -2.4, 1.3), wall, render),
         ]
         for f in style.furniture:
-            statics.append(_static_box(scene, f.size, f.center, f.color, render, f.roughness))
+            c = f.center
+            if f.on_support:
+                c = (c[0], c[1], c[2] + cfg.support_height - 0.72)
+            statics.append(_static_box(scene, f.size, c, f.color, render, f.roughness))
     # the support: top slab + legs/cabinet
     h, x0, d, w = cfg.support_height, cfg.support_x, cfg.support_depth, cfg.support_width
     top_th = 0.04
@@ -445,6 +448,19 @@ class SapienEnvironment:
         pts = self.model.region_points(region, n, seed=self.seed)
         T = self.object_pose()
         return np.asarray(pts @ T[:3, :3].T + T[:3, 3], dtype=float)
+
+    def surface_context(self, n: int = 3000) -> Any:
+        """The object's surface samples (world, current pose) with their region labels."""
+        import trimesh
+
+        from graspaff_sapien.grasp_pose import SurfaceContext
+
+        mesh, labels = self.model.mesh()
+        pts, faces = trimesh.sample.sample_surface(mesh, n, seed=self.seed)
+        T = self.object_pose()
+        world = np.asarray(pts, dtype=float) @ T[:3, :3].T + T[:3, 3]
+        normals = np.asarray(mesh.face_normals, dtype=float)[faces] @ T[:3, :3].T
+        return SurfaceContext(world, np.asarray(labels)[faces], normals)
 
     def truth(self) -> Mapping[str, Any]:
         mesh, labels = self.model.mesh()

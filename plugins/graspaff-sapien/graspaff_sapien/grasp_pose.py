@@ -27,7 +27,19 @@ from graspaff.types import FloatArray, GripperPose, NoResult
 @dataclass(frozen=True)
 class GraspPoseParams:
     max_width_m: float = 0.085  # widest patch the gripper closes on (PR2 opening 0.09 m)
-    finger_clearance_m: float = 0.014  # tool point height above the support, at least
+    finger_clearance_m: float = 0.004  # lowest fingertip point above the support, at least
+    # How far the closed fingertips reach past the tool point along the approach: the PR2's
+    # fingers swing forward as they close, reach(w) = fingertip_reach_m - fingertip_reach_k w^2
+    # (measured on the prepared URDF: 19.3 mm closed, 6.7 mm at 8.2 cm).
+    fingertip_reach_m: float = 0.0193
+    fingertip_reach_k: float = 1.87
+    pad_half_width_m: float = 0.011  # half the pad's extent across the closing axis
+    antipodal_cos: float = 0.9  # mean |normal . closing axis| at each end of the chord
+    pad_up_m: float = 0.02  # the pad's extent back from the tool point along the approach
+    min_contact_fraction: float = 0.6  # of the chord's end points in the target region
+    directions: int = 24  # horizontal closing directions scanned for top grasps
+    alternates: int = 3  # further candidates (other directions, side/top) for retries
+    offset_scan_m: float = 0.015  # pads slid this far along the patch to land on the region
     side_min_height_m: float = 0.05  # patches this tall (and high enough) get side grasps
     side_min_elevation_m: float = 0.025  # patch centroid above the support for a side grasp
     side_tilt_rad: float = 0.26  # approach tilted down by this much on side grasps
@@ -35,6 +47,9 @@ class GraspPoseParams:
     rim_depth_m: float = 0.012  # how far below a rim's top the pads close
     thin_width_m: float = 0.03  # features this narrow (and not taller than below) get top pinches
     thin_max_height_m: float = 0.09
+
+    def reach(self, width: float) -> float:
+        return max(self.fingertip_reach_m - self.fingertip_reach_k * width * width, 0.0)
 
 
 def _frame(approach: FloatArray, closing: FloatArray) -> FloatArray:
@@ -73,13 +88,138 @@ def _side(
     return GripperPose(c.copy(), _frame(approach, side_close), p.pre_grasp_offset_m, width)
 
 
-def grasp_pose_from_points(
+
+
+@dataclass(frozen=True)
+class SurfaceContext:
+    """The whole object's surface samples (world) with their region labels: lets the pose
+    check where the pads would land (the chord across the object, not just the patch)."""
+
+    points: FloatArray
+    labels: np.ndarray
+    normals: FloatArray | None = None  # outward surface normals (world), when known
+
+
+@dataclass(frozen=True)
+class _Chord:
+    width: float
+    center: float  # offset of the chord's midpoint along the closing direction
+    in_region: float  # fraction of the chord's end points in the target region
+
+
+def _chord(
+    ctx: SurfaceContext,
+    region: int,
+    c: FloatArray,
+    d: FloatArray,
+    z_lo: float,
+    z_hi: float,
+    p: GraspPoseParams,
+) -> _Chord | None:
+    """What the pads meet closing along horizontal ``d`` through ``c`` within [z_lo, z_hi]."""
+    rel = ctx.points - c
+    perp = np.array([-d[1], d[0], 0.0])
+    z = ctx.points[:, 2]
+    sel = (np.abs(rel @ perp) <= p.pad_half_width_m) & (z >= z_lo) & (z <= z_hi)
+    if int(sel.sum()) < 4:
+        return None
+    t = rel[sel] @ d
+    lo, hi = float(t.min()), float(t.max())
+    labels = ctx.labels[sel]
+    at_lo, at_hi = t <= lo + 0.0015, t >= hi - 0.0015
+    if ctx.normals is not None:  # antipodal: the pads press on faces across the closing axis
+        n = ctx.normals[sel] @ d
+        if np.mean(-n[at_lo]) < p.antipodal_cos or np.mean(n[at_hi]) < p.antipodal_cos:
+            return _Chord(hi - lo, 0.5 * (lo + hi), 0.0)
+    ends = labels[at_lo | at_hi]
+    return _Chord(hi - lo, 0.5 * (lo + hi), float(np.mean(ends == region)))
+
+
+def _blocked(ctx: SurfaceContext, c: FloatArray, d: FloatArray, z_top: float) -> bool:
+    """Whether the object rises above ``z_top`` where the descending hand would be."""
+    rel = ctx.points - c
+    perp = np.array([-d[1], d[0], 0.0])
+    near = (np.abs(rel @ perp) <= 0.02) & (np.abs(rel @ d) <= 0.05)
+    return bool(np.any(ctx.points[near, 2] > z_top))
+
+
+def _top_candidates(
+    pts: FloatArray,
+    c: FloatArray,
+    support_z: float,
+    to_obj: FloatArray,
+    ctx: SurfaceContext,
+    region: int,
+    p: GraspPoseParams,
+    check_blocking: bool = True,
+) -> list[GripperPose]:
+    """Top grasps closing across the object at the patch: every scanned direction whose chord
+    fits the gripper and ends in the target region, narrowest first."""
+    zmax = float(pts[:, 2].max())
+    found: list[tuple[float, float, GripperPose]] = []
+    offsets = sorted(np.arange(-p.offset_scan_m, p.offset_scan_m + 1e-9, 0.0025), key=abs)
+    z_floor = support_z + p.finger_clearance_m  # the fingertips' lowest allowed point
+    z_pref = min(float(c[2]), zmax - 0.01)
+    # tool heights to try: the preferred depth first, then higher, then lower
+    z_lo = z_floor + p.reach(0.0)
+    z_scan = sorted(
+        np.append(np.arange(z_lo, max(zmax - 0.002, z_lo), 0.0025), z_lo),
+        key=lambda z: abs(z - z_pref),
+    )
+    for a in np.linspace(0.0, np.pi, p.directions, endpoint=False):
+        d = np.array([np.cos(a), np.sin(a), 0.0])
+        perp = np.array([-d[1], d[0], 0.0])
+        pick: tuple[_Chord, FloatArray, float] | None = None
+        for z in z_scan[:12]:
+            for o in offsets:  # slide the pads along the patch until both land on the region
+                c_o = c + perp * o
+                ch = _chord(ctx, region, c_o, d, z - p.reach(0.0), z + p.pad_up_m, p)
+                if (
+                    ch is not None
+                    and ch.width <= p.max_width_m
+                    and ch.in_region >= p.min_contact_fraction
+                ):
+                    pick = (ch, c_o, max(float(z), z_floor + p.reach(ch.width)))
+                    break
+            if pick is not None:
+                break
+        if pick is None:
+            continue
+        ch, c_o, z = pick
+        if check_blocking and _blocked(ctx, c_o + d * ch.center, d, z + p.pad_up_m + 0.005):
+            continue
+        center = ch.center
+        if d @ np.array([-to_obj[1], to_obj[0], 0.0]) < 0:  # a consistent sign
+            d, center = -d, -center
+        pos = np.array([c_o[0], c_o[1], z]) + d * center
+        rot = _frame(np.array([0.0, 0.0, -1.0]), d)
+        found.append((ch.width, a, GripperPose(pos, rot, p.pre_grasp_offset_m, ch.width)))
+    found.sort(key=lambda f: f[0])
+    out: list[GripperPose] = []
+    used: list[float] = []
+    for _w, a, pose in found:  # alternates at least 30 degrees apart
+        if all(abs(((a - b + np.pi / 2) % np.pi) - np.pi / 2) >= np.deg2rad(30) for b in used):
+            out.append(pose)
+            used.append(a)
+    return out
+
+
+def grasp_candidates(
     points: FloatArray,
     support_z: float,
     robot_xy: FloatArray,
     params: GraspPoseParams | None = None,
-) -> GripperPose | NoResult:
-    """A gripper pose (world) for the patch ``points`` (N x 3, world)."""
+    context: SurfaceContext | None = None,
+    region: int | None = None,
+) -> list[GripperPose] | NoResult:
+    """Gripper poses (world) for the patch ``points`` (N x 3, world), best first.
+
+    With ``context`` (the object's labelled surface) and ``region``, top grasps close across
+    the object where the pads would actually land (the chord through the patch) and only where
+    both pads meet the target region; the tool point is centred on that chord and kept high
+    enough that the closed fingertips stay above the support.  The later candidates are
+    alternative closing directions (and the side/top alternative) a planner may retry with.
+    """
     p = params or GraspPoseParams()
     pts = np.asarray(points, dtype=float)
     if pts.ndim != 2 or pts.shape[0] < 5 or not np.all(np.isfinite(pts)):
@@ -96,30 +236,56 @@ def grasp_pose_from_points(
     w_side = float(np.ptp(pts @ side_close))
     side_ok = w_side <= p.max_width_m and c[2] - support_z >= p.side_min_elevation_m
     thin = _thin_top(horiz, hz, p)
+    out: list[GripperPose] = []
     if side_ok and hz >= p.side_min_height_m and not thin:
-        return _side(c, side_dir, side_close, w_side, p)
-    if radial.min() > 0.015 and radial.mean() > 0.02:  # a ring: pinch its wall
+        out.append(_side(c, side_dir, side_close, w_side, p))
+    elif radial.min() > 0.015 and radial.mean() > 0.02:  # a ring: pinch its wall
         top = pts[pts[:, 2] >= zmax - 0.01]
         near = top[np.argmin((top[:, :2] - c[:2]) @ to_obj)]
         r_dir = np.append(near[:2] - c[:2], 0.0)
         r_dir /= np.linalg.norm(r_dir)
-        pos = np.array(
-            [near[0], near[1], max(zmax - p.rim_depth_m, support_z + p.finger_clearance_m)]
-        )
+        # the pads reach p.reach() below the tool point: keep their lower edge on the rim
+        z = max(zmax - p.rim_depth_m, zmin + p.reach(0.01) + 0.002)
+        z = min(z, zmax + 0.005)
+        z = max(z, support_z + p.reach(0.01) + p.finger_clearance_m)
         rot = _frame(np.array([0.0, 0.0, -1.0]), r_dir)
-        return GripperPose(pos, rot, p.pre_grasp_offset_m, 0.01)
-    e_short, w_short = _narrowest(horiz)
-    top_ok = w_short <= p.max_width_m
-    if side_ok and not top_ok:
-        return _side(c, side_dir, side_close, w_side, p)
-    if top_ok:
-        if e_short @ np.array([-to_obj[1], to_obj[0], 0.0]) < 0:  # a consistent sign
-            e_short = -e_short
-        z = max(min(float(c[2]), zmax - 0.01), support_z + p.finger_clearance_m)
-        rot = _frame(np.array([0.0, 0.0, -1.0]), e_short)
-        return GripperPose(np.array([c[0], c[1], z]), rot, p.pre_grasp_offset_m, w_short)
-    return NoResult(
-        "extract_grasp_pose",
-        "too_wide",
-        f"patch {min(w_short, w_side):.3f} m > {p.max_width_m} m opening",
-    )
+        return [GripperPose(np.array([near[0], near[1], z]), rot, p.pre_grasp_offset_m, 0.01)]
+    if context is not None and region is not None:
+        # a thin feature (a handle) may have its object close above it: no blocking test
+        out += _top_candidates(
+            pts, c, support_z, to_obj, context, region, p, check_blocking=not thin
+        )
+    else:
+        e_short, w_short = _narrowest(horiz)
+        if w_short <= p.max_width_m:
+            if e_short @ np.array([-to_obj[1], to_obj[0], 0.0]) < 0:  # a consistent sign
+                e_short = -e_short
+            z = max(
+                min(float(c[2]), zmax - 0.01),
+                support_z + p.reach(w_short) + p.finger_clearance_m,
+            )
+            rot = _frame(np.array([0.0, 0.0, -1.0]), e_short)
+            out.append(GripperPose(np.array([c[0], c[1], z]), rot, p.pre_grasp_offset_m, w_short))
+    if side_ok and not any(abs(g.approach[2]) < 0.7 for g in out):
+        out.append(_side(c, side_dir, side_close, w_side, p))
+    if not out:
+        return NoResult(
+            "extract_grasp_pose",
+            "too_wide",
+            f"no closing direction fits the {p.max_width_m} m opening with both pads on the "
+            f"region (side width {w_side:.3f} m)",
+        )
+    return out[: 1 + p.alternates]
+
+
+def grasp_pose_from_points(
+    points: FloatArray,
+    support_z: float,
+    robot_xy: FloatArray,
+    params: GraspPoseParams | None = None,
+    context: SurfaceContext | None = None,
+    region: int | None = None,
+) -> GripperPose | NoResult:
+    """The best of :func:`grasp_candidates`."""
+    cands = grasp_candidates(points, support_z, robot_xy, params, context, region)
+    return cands if isinstance(cands, NoResult) else cands[0]

@@ -98,7 +98,10 @@ class GripperSpec:
     stiffness: float
     damping: float
     pad_links: tuple[str, ...]
-    finger_depth_m: float  # how far the pads reach below the tool point along the tool's z...
+    # How far the closed fingertips reach past the tool point along the approach, as
+    # tip_reach_m - tip_reach_k * width^2 (the PR2's fingers swing forward as they close).
+    tip_reach_m: float
+    tip_reach_k: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -219,7 +222,8 @@ def pr2_spec(cfg: PR2Config | None = None) -> RobotSpec:
         stiffness=100.0,
         damping=4.0,
         pad_links=("r_gripper_l_finger_tip_link", "r_gripper_r_finger_tip_link"),
-        finger_depth_m=0.012,
+        tip_reach_m=0.0193,  # measured on the prepared URDF's fingertip hulls
+        tip_reach_k=1.87,
     )
     return RobotSpec(
         name="pr2",
@@ -278,7 +282,7 @@ def panda_spec(cfg: PandaConfig | None = None) -> RobotSpec:
         stiffness=2000.0,
         damping=100.0,
         pad_links=("panda_leftfinger", "panda_rightfinger"),
-        finger_depth_m=0.01,
+        tip_reach_m=0.01,  # the finger pads end 9 mm past panda_hand_tcp
     )
     # grasp frame: x approach, y closing.  Panda TCP: z approach, y finger axis.
     grasp_to_tool = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
@@ -412,6 +416,11 @@ def load_sapien_robot(scene: Any, spec: RobotSpec, visuals: bool = True) -> Any:
     arm = set(spec.arm_joints) | set(spec.extra_ik_joints)
     for joint in robot.get_active_joints():
         name = joint.get_name()
+        if name in arm or name in gripper_joints:
+            # PhysX joint friction scales with the joint's reaction force: on the heavy PR2
+            # shoulder it holds the arm several mm off its drive target.  The real arm is
+            # backdrivable and its controllers track to well under a millimetre.
+            joint.set_friction(0.0)
         if name == grip.driver:
             joint.set_drive_property(grip.stiffness, grip.damping, grip.force_limit)
         elif name in gripper_joints:

@@ -33,6 +33,7 @@ class Furniture:
     center: tuple[float, float, float]
     color: Color
     roughness: float = 0.8
+    on_support: bool = False  # stands on the support: follows the scene's support height
 
 
 @dataclass(frozen=True)
@@ -46,11 +47,33 @@ class SceneStyle:
 
 
 def _f(
-    size: Sequence[float], center: Sequence[float], color: Color, roughness: float = 0.8
+    size: Sequence[float],
+    center: Sequence[float],
+    color: Color,
+    roughness: float = 0.8,
+    on_support: bool = False,
 ) -> Furniture:
+    """``center`` z of furniture ``on_support`` is given for a 0.72 m support."""
     return Furniture(
-        (size[0], size[1], size[2]), (center[0], center[1], center[2]), color, roughness
+        (size[0], size[1], size[2]),
+        (center[0], center[1], center[2]),
+        color,
+        roughness,
+        on_support,
     )
+
+
+#: (support_height, support_x, support_depth, support_width) per scene: a kitchen counter is
+#: higher than a dining table, an office desk lower; the furniture differs in depth too.
+SUPPORTS: dict[str, tuple[float, float, float, float]] = {
+    "kitchen": (0.82, 0.40, 0.62, 1.4),  # worktop, 82 cm
+    "dining_room": (0.75, 0.45, 0.9, 1.5),  # dining table, 75 cm
+    "office": (0.70, 0.42, 0.7, 1.4),  # desk, 70 cm
+    "bedroom": (0.68, 0.43, 0.55, 1.0),  # nightstand desk
+    "bathroom": (0.80, 0.40, 0.5, 1.2),  # vanity counter
+    "living_room": (0.64, 0.44, 0.55, 1.0),  # side table
+    "closet": (0.84, 0.38, 0.5, 1.4),  # shelf
+}
 
 
 WOOD, DARK_WOOD, WHITE, STEEL = (
@@ -92,8 +115,8 @@ STYLES: dict[str, SceneStyle] = {
         support=(0.8, 0.78, 0.72),
         support_kind="desk",
         furniture=(
-            _f((0.05, 0.5, 0.32), (1.0, 0.45, 0.92), (0.05, 0.05, 0.06), 0.3),  # monitor
-            _f((0.15, 0.2, 0.1), (1.0, 0.45, 0.77), (0.1, 0.1, 0.1)),
+            _f((0.05, 0.5, 0.32), (1.0, 0.45, 0.98), (0.05, 0.05, 0.06), 0.3, True),  # monitor
+            _f((0.15, 0.2, 0.1), (1.0, 0.45, 0.77), (0.1, 0.1, 0.1), on_support=True),
             _f((0.35, 0.9, 1.9), (1.9, -0.9, 0.95), (0.5, 0.5, 0.55)),  # bookshelf
             _f((0.25, 0.05, 0.3), (1.8, -0.9, 1.25), (0.7, 0.15, 0.15)),  # books
             _f((0.25, 0.05, 0.3), (1.8, -0.8, 1.25), (0.15, 0.3, 0.7)),
@@ -177,12 +200,18 @@ def default_objects(scene: str) -> list[str]:
 
 
 def make_scene_config(scene: str) -> type:
-    """A config dataclass for ``scene`` whose ``objects`` default to its location's classes."""
+    """A config dataclass for ``scene`` whose ``objects`` default to its location's classes
+    and whose support (height, position, size) is the scene's own."""
     objects = default_objects(scene)
+    h, x, depth, width = SUPPORTS[scene]
 
     @dataclass
     class _Config(SceneConfig):
         objects: list[str] = field(default_factory=lambda: list(objects))
+        support_height: float = h
+        support_x: float = x
+        support_depth: float = depth
+        support_width: float = width
 
     _Config.__name__ = _Config.__qualname__ = (
         "".join(p.title() for p in scene.split("_")) + "SceneConfig"

@@ -1,7 +1,7 @@
 """``sendToRobot``: ``sim.send=sapien`` executes a grasp in SAPIEN, ``sim.send=dry_run`` plans it.
 
 Plan (shared): validate the pose (finite, a rotation, not wider than the gripper opens), then
-tool waypoints ``hover`` (above the pre-grasp, only for side grasps) -> ``pre_grasp`` (back
+tool waypoints ``hover`` (above the pre-grasp) -> ``pre_grasp`` (back
 along the approach) -> ``grasp`` (a straight line, in steps) -> ``lift`` (straight up).  Each is
 solved with the IK seeded from the previous one; any unreachable waypoint fails the plan.  The
 arm's links are checked against the support along the joint-space path (a side grasp must not
@@ -18,7 +18,7 @@ from __future__ import annotations
 import itertools
 import json
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -44,6 +44,7 @@ class SendConfig:
     approach_steps: int = 3  # IK waypoints on the straight pre-grasp -> grasp line
     hover_height_m: float = 0.10  # side grasps pass over the pre-grasp from this high
     support_clearance_m: float = 0.025  # arm links stay this far above the support
+    hand_clearance_m: float = 0.03  # tool point and fingertips too, outside the final approach
     elbow_clearance_m: float = 0.08  # IK solutions with the elbow lower than this are rejected
     max_joint_speed: float = 1.5  # rad/s (or m/s for the torso) of the interpolation
     min_segment_s: float = 0.25
@@ -61,6 +62,9 @@ class SapienSendConfig(SendConfig):
     success_lift_fraction: float = 0.6
     collision_impulse: float = 0.05  # N s over one step between arm and support = collision
     push_tolerance_m: float = 0.04  # object pushed this far before closing = collision
+    require_region: bool = True  # success only if the pads hold the target region
+    retreat: bool = True  # after a failed try, back out to rest (so a retry can follow)
+    retreat_max_steps: int = 1500  # extra physics steps allowed for the retreat
 
 
 @dataclass
@@ -88,12 +92,27 @@ def _fail(reason: str, t0: float, detail: str = "", **extra: Any) -> ExecutionRe
     )
 
 
+TIP_CHECK_LINKS = {
+    "pr2": ("r_gripper_tool_frame", "r_gripper_l_finger_tip_link", "r_gripper_r_finger_tip_link"),
+    "panda": ("panda_hand_tcp", "panda_leftfinger", "panda_rightfinger"),
+}
+
+#: segments that end at these waypoints are the final approach: the hand goes low by design
+FINAL_APPROACH = ("approach", "grasp")
+
+
+def _flipped(R: FloatArray) -> FloatArray:
+    """The same grasp with the closing axis reversed (a symmetric parallel gripper)."""
+    return np.asarray(R @ np.diag([1.0, -1.0, -1.0]), dtype=float)
+
+
 def plan_grasp(pose: GripperPose, env: Any, cfg: SendConfig) -> Plan | ExecutionResult:
-    """IK waypoints for ``pose`` in ``env``, or a failed :class:`ExecutionResult`."""
+    """IK waypoints for ``pose`` in ``env``, or a failed :class:`ExecutionResult`.
+
+    A parallel gripper reaches the same grasp with its closing axis either way round; both
+    are planned and the one with the shorter joint-space path that passes the checks is kept
+    (``extra.flipped`` in the result says which)."""
     t0 = time.perf_counter()
-    world = env.world
-    spec = world.spec
-    ik = env.scene_def._ik
     pos = np.asarray(pose.position, dtype=float)
     R = np.asarray(pose.rotation, dtype=float)
     if (
@@ -106,6 +125,7 @@ def plan_grasp(pose: GripperPose, env: Any, cfg: SendConfig) -> Plan | Execution
         return _fail("invalid_pose", t0, "rotation is not orthonormal")
     if not np.isfinite(pose.pre_grasp_offset) or pose.pre_grasp_offset < 0:
         return _fail("invalid_pose", t0, "bad pre_grasp_offset")
+    spec = env.world.spec
     if pose.width > spec.gripper.max_opening_m:
         return _fail(
             "invalid_pose",
@@ -114,6 +134,27 @@ def plan_grasp(pose: GripperPose, env: Any, cfg: SendConfig) -> Plan | Execution
             f"{spec.gripper.max_opening_m} m opening",
             too_wide=True,
         )
+    best: Plan | ExecutionResult | None = None
+    best_len = np.inf
+    for rot in (R, _flipped(R)):
+        plan = _plan_one(pos, rot, pose.pre_grasp_offset, env, cfg, t0)
+        if isinstance(plan, ExecutionResult):
+            if best is None:
+                best = plan
+            continue
+        length = sum(float(np.abs(b - a).sum()) for _, a, b, _ in plan.segments)
+        if length < best_len:
+            best, best_len = plan, length
+    assert best is not None
+    return best
+
+
+def _plan_one(
+    pos: FloatArray, R: FloatArray, offset: float, env: Any, cfg: SendConfig, t0: float
+) -> Plan | ExecutionResult:
+    world = env.world
+    spec = world.spec
+    ik = env.scene_def._ik
     base = world.base_pose
     inv_base = np.linalg.inv(base)
     approach = R[:, 0]
@@ -125,11 +166,15 @@ def plan_grasp(pose: GripperPose, env: Any, cfg: SendConfig) -> Plan | Execution
         T[:3, 3] = p
         return T
 
-    pre = pos - approach * pose.pre_grasp_offset
+    pre = pos - approach * offset
     targets: list[tuple[str, FloatArray]] = []
+    # every grasp passes over its pre-grasp, at least 0.2 m above the support (side grasps
+    # hover_height_m above it): the joint-space move from rest then stays high and the hand
+    # comes down onto the pre-grasp along a straight line
     side = approach[2] > -0.7
-    if side:
-        targets.append(("hover", tool(pre + np.array([0, 0, cfg.hover_height_m]))))
+    hover_z = max(pre[2] + (cfg.hover_height_m if side else 0.0), world.support_top + 0.2)
+    if hover_z > pre[2] + 0.02:
+        targets.append(("hover", tool(np.array([pre[0], pre[1], hover_z]))))
     targets.append(("pre_grasp", tool(pre)))
     for k in range(1, cfg.approach_steps + 1):
         s = k / cfg.approach_steps
@@ -174,19 +219,24 @@ def plan_grasp(pose: GripperPose, env: Any, cfg: SendConfig) -> Plan | Execution
         waypoints.append((label, q, T))
         q_prev, seed = q, q
     plan = Plan(names, waypoints)
-    # support clearance along the joint-space path (the final approach may go low by design)
+    # support clearance along the joint-space path: the arm always; the hand (tool point,
+    # fingertips) too, except on the final approach, which goes low by design
     top = world.support_top
     lo, hi = world.support_box
     links = ARM_CHECK_LINKS.get(spec.name, ())
+    tips = TIP_CHECK_LINKS.get(spec.name, ())
     for (la, qa, _), (lb, qb, _) in itertools.pairwise(waypoints):
+        check = [(lk, cfg.support_clearance_m) for lk in links]
+        if lb not in FINAL_APPROACH and not lb.startswith("lift"):
+            check += [(lk, cfg.hand_clearance_m) for lk in tips]
         for s in np.linspace(0, 1, 8):
             q = {n: qa[n] + s * (qb[n] - qa[n]) for n in names}
-            for link in links:
+            for link, clearance in check:
                 p = (base @ ik.fk(spec, q, link))[:3, 3]
                 inside = (
                     lo[0] - 0.05 <= p[0] <= hi[0] + 0.05 and lo[1] - 0.05 <= p[1] <= hi[1] + 0.05
                 )
-                if inside and p[2] < top + cfg.support_clearance_m:
+                if inside and p[2] < top + clearance:
                     return _fail(
                         "collision",
                         t0,
@@ -276,6 +326,7 @@ class _Runner:
             ]
         )
         self.steps = 0
+        self.step_limit = cfg.max_steps
         self.phase_times: dict[str, float] = {}
         self.pad_names = set(g.pad_links)
         self.robot_link_names = {lk.get_name() for lk in self.robot.get_links()}
@@ -285,7 +336,7 @@ class _Runner:
 
     # -- stepping -----------------------------------------------------------------------------
     def step(self, check_collision: bool = False) -> None:
-        if self.steps >= self.cfg.max_steps:
+        if self.steps >= self.step_limit:
             raise _StepBudget()
         qpos = np.asarray(self.robot.get_qpos(), dtype=float)
         q = self.q_target.copy()
@@ -357,6 +408,34 @@ class _Runner:
 
     # -- the grasp ------------------------------------------------------------------------------
     def execute(self) -> ExecutionResult:
+        result = self._execute()
+        if not result.success and result.reason != "unstable" and self.cfg.retreat:
+            try:
+                self.retreat()
+            except (_Unstable, _StepBudget):
+                pass
+        return result
+
+    def retreat(self) -> None:
+        """After a failed try: open, back out over the pre-grasp, return to rest and let the
+        object settle, so that a planner can try again from the scene as it now is."""
+        idx = [self.index[n] for n in self.plan.names]
+        self.step_limit = self.steps + self.cfg.retreat_max_steps
+        self.grip_target = self.spec.gripper.open
+        self.wait(0.2)
+        now = self.q_target[idx].copy()
+        by_label = {lb: np.array([q[n] for n in self.plan.names]) for lb, q, _ in self.plan.waypoints}
+        for label in ("pre_grasp", "hover", "start"):
+            if label not in by_label:
+                continue
+            nxt = by_label[label]
+            dur = max(self.cfg.min_segment_s, float(np.abs(nxt - now).max()) / self.cfg.max_joint_speed)
+            self.move(now, nxt, dur, check=False)
+            now = nxt
+        self.wait(0.3)
+        self.env.settled_pose = self.env.object_pose()
+
+    def _execute(self) -> ExecutionResult:
         cfg = self.cfg
         try:
             tp = time.perf_counter()
@@ -364,7 +443,7 @@ class _Runner:
             for label, a, b, dur in self.plan.segments:
                 if label.startswith("lift"):
                     break
-                self.move(a, b, dur, check=label in ("hover", "pre_grasp"))
+                self.move(a, b, dur, check=label not in FINAL_APPROACH)
             self.wait(cfg.settle_time_s)
             self.phase_times["approach"] = time.perf_counter() - tp
             moved = float(
@@ -396,7 +475,19 @@ class _Runner:
         rise = float(self.env.object_pose()[2, 3] - self.env.settled_pose[2, 3])
         _, pads = self.pad_contacts()
         if rise >= cfg.success_lift_fraction * cfg.lift_height_m and pads:
-            return self._result(True, "ok")
+            res = self._result(True, "ok")
+            if cfg.require_region and res.contact_region != self.env.region:
+                return replace(
+                    res,
+                    success=False,
+                    reason="wrong_region",
+                    extra={
+                        **dict(res.extra),
+                        "detail": f"held by region {res.contact_region}, "
+                        f"not the target region {self.env.region}",
+                    },
+                )
+            return res
         if self.max_lift >= 0.02:
             return self._result(False, "slipped", f"lifted to {self.max_lift:.3f} m, then lost")
         return self._result(False, "missed", f"object rose {rise:.3f} m")

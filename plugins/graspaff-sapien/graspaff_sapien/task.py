@@ -2,7 +2,8 @@
 
 ``graspaff task=grasp_episode +scene=kitchen object=mug region=3 seed=0`` builds the scene, places
 the object (region defaults to the class's first graspable one), computes a grasp pose from the
-ground-truth patch (:func:`graspaff_sapien.grasp_pose.grasp_pose_from_points`), executes it with
+ground-truth patch and the object's labelled surface
+(:func:`graspaff_sapien.trials.grasp_region`: candidates, retries), executes it with
 ``sim.send`` and writes ``head.png``, ``overview.png`` (target region colour-coded) and
 ``episode.json`` into the run directory (each atomically).
 """
@@ -19,10 +20,10 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from graspaff.registry import RunContext
-from graspaff.types import ExecutionResult, NoResult
+from graspaff.types import NoResult
 from graspaff_sapien.env import REGION_COLORS
-from graspaff_sapien.grasp_pose import grasp_pose_from_points
 from graspaff_sapien.robots import atomic_write_bytes, atomic_write_text
+from graspaff_sapien.trials import grasp_region
 
 
 @dataclass
@@ -30,6 +31,7 @@ class GraspEpisodeConfig:
     """``task=grasp_episode``."""
 
     images: bool = True  # write head.png / overview.png (needs rendering)
+    max_attempts: int = 3  # grasp tries over alternative candidates (see trials.grasp_region)
 
 
 def _get(cfg: Any, key: str, default: Any = None) -> Any:
@@ -121,14 +123,7 @@ def run_episode(
     if images:
         write_png(out / "head.png", env.observe().rgb)
     t_head = time.perf_counter() - t0
-    base = env.world.base_pose
-    shoulder = base[:2, 3] + (np.array([0.0, -0.188]) if robot_spec.name == "pr2" else 0.0)
-    pose = grasp_pose_from_points(env.region_points_world(region), env.world.support_top, shoulder)
-    if isinstance(pose, NoResult):
-        reason = "invalid_pose"
-        result = ExecutionResult(False, reason, extra={"detail": str(pose)})
-    else:
-        result = send(pose, env)
+    result, pose = grasp_region(env, int(region), send, max_attempts=task_cfg.max_attempts)
     t0 = time.perf_counter()
     if images:
         write_png(out / "overview.png", overview_image(env, region))
@@ -157,6 +152,7 @@ def run_episode(
         "detail": str(result.extra.get("detail", "")),
         "grasp_pose": None if isinstance(pose, NoResult) else pose.as_dict(),
         "steps": result.extra.get("steps"),
+        "attempts": result.extra.get("attempts", []),
         "material": env.model.material,
         "texture": env.model.texture,
     }

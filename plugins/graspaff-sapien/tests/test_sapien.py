@@ -26,6 +26,7 @@ from graspaff_sapien.robots import (
 )
 from graspaff_sapien.scenes import Scene, make_scene_config
 from graspaff_sapien.send import SapienSend, SapienSendConfig
+from graspaff_sapien.trials import grasp_region, robot_xy
 
 from graspaff.plugins import get_plugin_manager, load_registries
 from graspaff.registry import RunContext, UnknownImplementation
@@ -49,7 +50,11 @@ def kitchen():
 def _grasp(scene, obj: str, region: int, seed: int = 0, **send_kw):
     env = scene.initialize(seed, obj, region)
     pose = grasp_pose_from_points(
-        env.region_points_world(region), env.world.support_top, np.array([0.0, -0.188])
+        env.region_points_world(region),
+        env.world.support_top,
+        robot_xy(env),
+        context=env.surface_context(),
+        region=region,
     )
     assert isinstance(pose, GripperPose), pose
     return env, pose, SapienSend(SapienSendConfig(**send_kw))(pose, env)
@@ -247,3 +252,49 @@ def test_grasp_episode_task(registries, tmp_path):
     if rendering_available():
         assert (tmp_path / "head.png").stat().st_size > 1000
         assert (tmp_path / "overview.png").stat().st_size > 1000
+
+
+def test_scenes_differ_physically():
+    heights = {
+        name: make_scene_config(name)().support_height
+        for name in ("kitchen", "dining_room", "office")
+    }
+    assert len(set(heights.values())) == 3
+    assert heights["kitchen"] > heights["dining_room"] > heights["office"]
+
+
+def test_flat_object_pose_closes_across_and_clears_support(kitchen):
+    """A remote's end is pinched across its width (not along its length into the body), and
+    the closed fingertips stay above the support."""
+    env = kitchen.initialize(1, "remote", 1)
+    pose = grasp_pose_from_points(
+        env.region_points_world(1),
+        env.world.support_top,
+        robot_xy(env),
+        context=env.surface_context(),
+        region=1,
+    )
+    assert isinstance(pose, GripperPose)
+    long_axis = env.object_pose()[:3, 0]  # the model's long axis is its x
+    assert abs(float(pose.rotation[:, 1] @ long_axis)) < 0.3
+    assert pose.position[2] - env.world.support_top >= 0.0193 + 0.003
+
+
+@pytest.mark.slow
+def test_flat_object_grasp_holds_target_region(kitchen):
+    env = kitchen.initialize(0, "sponge", 1)
+    result, _ = grasp_region(env, 1, SapienSend(SapienSendConfig()))
+    assert result.success, result
+    assert result.contact_region == 1 and len(result.extra["attempts"]) >= 1
+
+
+@pytest.mark.slow
+def test_panda_grasp_lifts():
+    """The robot is a config: the Panda (example-robot-data) grasps and lifts a cup by its
+    rim in simulation."""
+    scene = Scene("office", make_scene_config("office")(render=False, distractors=0))
+    scene.build(robot=panda_spec())
+    env = scene.initialize(0, "cup", 1)
+    result, _ = grasp_region(env, 1, SapienSend(SapienSendConfig()))
+    assert result.success, result
+    assert result.contact_region == 1 and result.lift_height_m > 0.07

@@ -4,7 +4,7 @@
 # Sweep them (Hydra multirun):      graspaff -m task=zero_shot +reasoner=mln,l1_logistic
 defaults:
   - graspaff_schema           # the structured schema (graspaff/config.py): a mistyped key fails at once
-  - task: query               # what to run: query, zero_shot, ... (`graspaff list` shows all)
+  - task: pipeline            # what to run: pipeline (Algorithm 1), query, zero_shot, ... (task=list shows all)
   - features: all_location    # attributes the reasoner may use: visual, categorical, all_location
   - optional perception: cnn  # imageToLabels   (perception=oracle for ground truth)
   - optional regions: patches # regionsFromCloud

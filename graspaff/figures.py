@@ -47,7 +47,8 @@ def scene_figure(
 ) -> None:
     """Write the head image with ``regions`` overlaid and the ``top`` GA_r labels."""
     h, w = frame.rgb.shape[:2]
-    fig = Figure(figsize=(w / 100, h / 100 + 0.9))
+    legend = 0.1 + 0.32 * top  # inches of labels below the image
+    fig = Figure(figsize=(w / 100, h / 100 + legend))
     ax = fig.subplots()
     ax.imshow(frame.rgb)
     ax.set_xlim(0, w)
@@ -80,12 +81,12 @@ def scene_figure(
             )
             ax.text(
                 0.01,
-                -0.04 - 0.09 * k,
+                -(0.05 + 0.32 * k) * 100 / h,
                 f"{affordance}, region {region}: {p:.2f}" + ("  ← chosen" if chosen else ""),
                 transform=ax.transAxes,
                 fontsize=8 + 8 * p,
                 va="top",
                 color=REGION_COLOURS.get(region, (0.0, 0.0, 0.0)),
             )
-    fig.subplots_adjust(left=0, right=1, top=1, bottom=0.9 / (h / 100 + 0.9))
+    fig.subplots_adjust(left=0, right=1, top=1, bottom=legend / (h / 100 + legend))
     save_atomic(fig, path)

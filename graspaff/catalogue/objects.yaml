@@ -199,7 +199,7 @@ ball:
   locations: [bedroom, livingroom, closet]
   size_m: [0.07, 0.07, 0.07]
   regions: {1: top, 2: equator, 3: bottom}
-  graspable: [1, 2]
+  graspable: [2]  # the top cap slopes >= 24 deg under the pads: the squeeze pushes the ball out
   affordances:
     to_squeeze: {region: 2}
     to_hand_over: {region: 1}

@@ -27,14 +27,14 @@ from graspaff.types import FloatArray, GripperPose, NoResult
 @dataclass(frozen=True)
 class GraspPoseParams:
     max_width_m: float = 0.085  # widest patch the gripper closes on (PR2 opening 0.09 m)
-    finger_clearance_m: float = 0.004  # lowest fingertip point above the support, at least
+    finger_clearance_m: float = 0.0015  # lowest fingertip point above the support, at least
     # How far the closed fingertips reach past the tool point along the approach: the PR2's
     # fingers swing forward as they close, reach(w) = fingertip_reach_m - fingertip_reach_k w^2
     # (measured on the prepared URDF: 19.3 mm closed, 6.7 mm at 8.2 cm).
     fingertip_reach_m: float = 0.0193
     fingertip_reach_k: float = 1.87
     pad_half_width_m: float = 0.011  # half the pad's extent across the closing axis
-    antipodal_cos: float = 0.9  # mean |normal . closing axis| at each end of the chord
+    antipodal_cos: float = 0.8  # mean |normal . closing axis| at each end of the chord
     pad_up_m: float = 0.02  # the pad's extent back from the tool point along the approach
     min_contact_fraction: float = 0.6  # of the chord's end points in the target region
     directions: int = 24  # horizontal closing directions scanned for top grasps
@@ -86,8 +86,6 @@ def _side(
     t = p.side_tilt_rad
     approach = side_dir * np.cos(t) + np.array([0.0, 0.0, -np.sin(t)])
     return GripperPose(c.copy(), _frame(approach, side_close), p.pre_grasp_offset_m, width)
-
-
 
 
 @dataclass(frozen=True)

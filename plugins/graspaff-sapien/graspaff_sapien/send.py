@@ -15,6 +15,7 @@ its measured angle.  Every loop is bounded by ``max_steps``; joint speeds beyond
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import json
 import time
@@ -410,10 +411,8 @@ class _Runner:
     def execute(self) -> ExecutionResult:
         result = self._execute()
         if not result.success and result.reason != "unstable" and self.cfg.retreat:
-            try:
+            with contextlib.suppress(_Unstable, _StepBudget):
                 self.retreat()
-            except (_Unstable, _StepBudget):
-                pass
         return result
 
     def retreat(self) -> None:
@@ -424,12 +423,17 @@ class _Runner:
         self.grip_target = self.spec.gripper.open
         self.wait(0.2)
         now = self.q_target[idx].copy()
-        by_label = {lb: np.array([q[n] for n in self.plan.names]) for lb, q, _ in self.plan.waypoints}
+        by_label = {
+            lb: np.array([q[n] for n in self.plan.names]) for lb, q, _ in self.plan.waypoints
+        }
         for label in ("pre_grasp", "hover", "start"):
             if label not in by_label:
                 continue
             nxt = by_label[label]
-            dur = max(self.cfg.min_segment_s, float(np.abs(nxt - now).max()) / self.cfg.max_joint_speed)
+            dur = max(
+                self.cfg.min_segment_s,
+                float(np.abs(nxt - now).max()) / self.cfg.max_joint_speed,
+            )
             self.move(now, nxt, dur, check=False)
             now = nxt
         self.wait(0.3)

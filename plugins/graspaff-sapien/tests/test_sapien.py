@@ -13,7 +13,7 @@ pytest.importorskip("sapien")
 pytest.importorskip("placo")
 
 import graspaff_sapien.plugin as sapien_plugin
-from graspaff_sapien.grasp_pose import grasp_pose_from_points
+from graspaff_sapien.grasp_pose import GraspPoseParams, grasp_pose_from_points
 from graspaff_sapien.ik import PlacoIK, PlacoIKConfig
 from graspaff_sapien.objects import build_object
 from graspaff_sapien.robots import (
@@ -277,7 +277,9 @@ def test_flat_object_pose_closes_across_and_clears_support(kitchen):
     assert isinstance(pose, GripperPose)
     long_axis = env.object_pose()[:3, 0]  # the model's long axis is its x
     assert abs(float(pose.rotation[:, 1] @ long_axis)) < 0.3
-    assert pose.position[2] - env.world.support_top >= 0.0193 + 0.003
+    p = GraspPoseParams()
+    tip_z = pose.position[2] - p.reach(pose.width)  # closed fingertips' lowest point
+    assert tip_z - env.world.support_top >= p.finger_clearance_m - 1e-6
 
 
 @pytest.mark.slow

@@ -1,0 +1,115 @@
+"""Grasping a ground-truth region with retries over alternative grasps (task and benchmark).
+
+:func:`grasp_region` computes the candidate grasps of the region from the ground-truth patch
+and the object's labelled surface (:func:`graspaff_sapien.grasp_pose.grasp_candidates`) and
+sends the best one.  When a try fails for a reason a planner can act on (unreachable, a
+predicted or real collision, a miss, a slip, the wrong region held), the arm has backed out to
+rest (``SapienSendConfig.retreat``) and the candidates are recomputed from the object's pose as
+it now is; the next one not tried yet is sent, up to ``max_attempts`` tries.  Every try is
+reported in ``extra["attempts"]``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from graspaff.types import ExecutionResult, FloatArray, GripperPose, NoResult
+from graspaff_sapien.grasp_pose import GraspPoseParams, grasp_candidates
+from graspaff_sapien.robots import RobotSpec
+
+#: failures after which another grasp is not worth trying
+FINAL_REASONS = ("unstable", "invalid_pose")
+
+
+def grasp_params(spec: RobotSpec) -> GraspPoseParams:
+    """Grasp-pose parameters matching the robot's gripper."""
+    g = spec.gripper
+    return GraspPoseParams(
+        max_width_m=min(0.085, g.max_opening_m - 0.005),
+        fingertip_reach_m=g.tip_reach_m,
+        fingertip_reach_k=g.tip_reach_k,
+    )
+
+
+def robot_xy(env: Any) -> FloatArray:
+    """Where grasps are approached from: the right shoulder (PR2) or the base."""
+    base = env.world.base_pose
+    if env.world.spec.name == "pr2":
+        return np.asarray(base[:2, 3] + base[:2, :2] @ np.array([0.0, -0.188]), dtype=float)
+    return np.asarray(base[:2, 3], dtype=float)
+
+
+def _same(a: GripperPose, b: GripperPose) -> bool:
+    close = abs(float(a.rotation[:, 1] @ b.rotation[:, 1])) > np.cos(np.deg2rad(20))
+    same_approach = float(a.approach @ b.approach) > np.cos(np.deg2rad(20))
+    near = float(np.linalg.norm(a.position - b.position)) < 0.02
+    return bool(close and same_approach and near)
+
+
+def grasp_region(
+    env: Any,
+    region: int,
+    send: Any,
+    max_attempts: int = 3,
+    params: GraspPoseParams | None = None,
+) -> tuple[ExecutionResult, GripperPose | NoResult]:
+    """Grasp ``region`` of the episode's object; returns the last result and its pose."""
+    params = params or grasp_params(env.world.spec)
+    tried: list[GripperPose] = []
+    attempts: list[dict[str, Any]] = []
+    result: ExecutionResult | None = None
+    pose: GripperPose | NoResult = NoResult("extract_grasp_pose", "empty_region")
+    steps = 0
+    sim = 0.0
+    for _ in range(max(1, max_attempts)):
+        cands = grasp_candidates(
+            env.region_points_world(region),
+            env.world.support_top,
+            robot_xy(env),
+            params,
+            env.surface_context(),
+            region,
+        )
+        if isinstance(cands, NoResult):
+            if result is None:
+                pose = cands
+                result = ExecutionResult(
+                    False, "invalid_pose", extra={"detail": str(cands), "attempts": []}
+                )
+            break
+        fresh = [c for c in cands if not any(_same(c, t) for t in tried)]
+        if not fresh:
+            break
+        pose = fresh[0]
+        tried.append(pose)
+        result = send(pose, env)
+        steps += int(result.extra.get("steps", 0))
+        sim += float(result.timings_s.get("simulate", 0.0))
+        attempts.append(
+            {
+                "reason": result.reason,
+                "contact_region": result.contact_region,
+                "approach": [round(float(v), 3) for v in pose.approach],
+                "closing": [round(float(v), 3) for v in pose.rotation[:, 1]],
+                "detail": str(result.extra.get("detail", "")),
+            }
+        )
+        if result.success or result.reason in FINAL_REASONS:
+            break
+    assert result is not None
+    extra = {**dict(result.extra), "attempts": attempts, "steps": steps}
+    timings = {**dict(result.timings_s), "simulate_all": sim}
+    return (
+        ExecutionResult(
+            result.success,
+            result.reason,
+            result.lift_height_m,
+            result.contact_points,
+            result.contact_region,
+            timings,
+            extra,
+        ),
+        pose,
+    )

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -29,20 +30,15 @@ def rendering_available() -> bool:
     return _probe_render()
 
 
-_RENDER_OK: bool | None = None
-
-
+@functools.cache
 def _probe_render() -> bool:
-    global _RENDER_OK
-    if _RENDER_OK is None:
-        try:
-            import sapien
+    try:
+        import sapien
 
-            sapien.render.RenderSystem()
-            _RENDER_OK = True
-        except Exception:
-            _RENDER_OK = False
-    return _RENDER_OK
+        sapien.render.RenderSystem()
+    except Exception:
+        return False
+    return True
 
 
 def _pose(T: FloatArray) -> Any:
@@ -425,6 +421,14 @@ class SapienEnvironment:
         self._last_mesh_seg = seg[..., 0].astype(np.int32)
         K = np.asarray(cam.get_intrinsic_matrix(), dtype=np.float64)
         T = np.asarray(cam.get_model_matrix(), dtype=np.float64) @ GL_TO_CV
+        cls = self.model.cls
+        values = {
+            "shape": cls.shape,
+            "material": self.model.material,
+            "texture": self.model.texture,
+            "category": cls.category,
+            "location": self.scene_def.location,
+        }
         return CameraFrame(
             rgb=rgb,
             depth=depth,
@@ -432,6 +436,7 @@ class SapienEnvironment:
             intrinsics=K,
             extrinsics=T,
             target_id=self.target_id,
+            truth={"object": cls.name, "values": values, "region_mask": self.region_map()},
         )
 
     def region_map(self) -> np.ndarray:

@@ -25,14 +25,27 @@ from graspaff.data import embedded_worlds, read_worlds
 from graspaff.plugins import get_plugin_manager, load_registries
 from graspaff.reasoners.common import labels_of
 from graspaff.tasks.zero_shot import evaluate_seed, summarise
-from graspaff.types import ATTRIBUTES, World
+from graspaff.types import ATTRIBUTES, Labels, World
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "datasets" / "ardon2019"
+#: row name -> (registered reasoner, config overrides)
+VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
+    "mln": ("mln", {}),
+    "mln, σ by inner CV (AUC)": ("mln", {"sigma_grid": [0.5, 1.0, 2.0, 4.0, 16.0]}),
+    "svm_kb": ("svm_kb", {}),
+    "decision_tree": ("decision_tree", {}),
+    "l1_logistic": ("l1_logistic", {}),
+}
 REASONERS = ("mln", "svm_kb", "decision_tree", "l1_logistic")
 FEATURES = {
     "visual": ("shape", "material", "texture"),
     "categorical": ("category",),
     "all_location": ATTRIBUTES,
+}
+#: the issue's scikit-learn figures on the same splits (one-hot attributes, liblinear C=1)
+REFERENCE = {
+    "scikit-learn OvR L1-LR (issue)": (0.679, 0.647, 0.693),
+    "scikit-learn decision tree (issue)": (0.599, 0.638, 0.619),
 }
 PAPER = {  # paper Table I (3,280 worlds)
     "mln": (0.75, 0.79, 0.84),
@@ -61,22 +74,46 @@ def timings(registries: Any, name: str, worlds: Sequence[World], repeats: int) -
     t0 = time.perf_counter()
     reasoner.predict_batch(labels)
     batch = time.perf_counter() - t0
+    # scored labels (a perception stage's output): two values of shape and of material
+    vocab = {a: sorted({w.values[a] for w in worlds}) for a in ("shape", "material")}
+    soft = [
+        Labels(
+            {
+                **lab.scores,
+                **{
+                    a: {vocab[a][i % len(vocab[a])]: 0.7, vocab[a][(i + 1) % len(vocab[a])]: 0.3}
+                    for a in vocab
+                },
+            }
+        )
+        for i, lab in enumerate(labels)
+    ]
+    t0 = time.perf_counter()
+    reasoner.predict_batch(soft)
+    soft_batch = time.perf_counter() - t0
     return {
         "fit_s": float(np.median(fit_s)),
         "predict_one_ms": 1e3 * float(np.median(one)),
         "predict_1000_s": batch,
+        "predict_1000_soft_s": soft_batch,
     }
 
 
 def auc_table(registries: Any, worlds: Sequence[World], seeds: Sequence[int]) -> dict[str, Any]:
     table: dict[str, Any] = {}
-    for name in REASONERS:
+    for row, (name, overrides) in VARIANTS.items():
         for fs, attributes in FEATURES.items():
-            make = partial(registries["reasoner"].build, name)
-            aucs = [evaluate_seed(make, worlds, attributes, s)["auc"] for s in seeds]
+            make = partial(registries["reasoner"].build, name, **overrides)
+            records = [evaluate_seed(make, worlds, attributes, s) for s in seeds]
+            aucs = [r["auc"] for r in records]
             mean, std = summarise(aucs)
-            table.setdefault(name, {})[fs] = {"mean_auc": mean, "std_auc": std, "per_seed": aucs}
-            print(f"  {name:14s} {fs:13s} {mean:.3f} ± {std:.3f}", flush=True)
+            table.setdefault(row, {})[fs] = {
+                "mean_auc": mean,
+                "std_auc": std,
+                "per_seed": aucs,
+                "fit_s": float(np.mean([r["fit_s"] for r in records])),
+            }
+            print(f"  {row:26s} {fs:13s} {mean:.3f} ± {std:.3f}", flush=True)
     return table
 
 
@@ -85,13 +122,16 @@ def markdown(table: dict[str, Any], paper: bool) -> str:
         "| reasoner | " + " | ".join(FEATURES) + " |" + (" paper (v / c / a+l) |" if paper else "")
     )
     lines = [head, "|---|" + "---|" * (len(FEATURES) + int(paper))]
-    for name in REASONERS:
+    for row, (name, _) in VARIANTS.items():
         cells = [
-            f"{table[name][fs]['mean_auc']:.3f} ± {table[name][fs]['std_auc']:.3f}"
-            for fs in FEATURES
+            f"{table[row][fs]['mean_auc']:.3f} ± {table[row][fs]['std_auc']:.3f}" for fs in FEATURES
         ]
         extra = [" / ".join(f"{v:.2f}" for v in PAPER[name])] if paper else []
-        lines.append(f"| {name} | " + " | ".join(cells + extra) + " |")
+        lines.append(f"| {row} | " + " | ".join(cells + extra) + " |")
+    if paper:
+        for row, figures in REFERENCE.items():
+            cells = [f"{v:.3f}" for v in figures]
+            lines.append(f"| {row} | " + " | ".join([*cells, ""]) + " |")
     return "\n".join(lines)
 
 
@@ -99,6 +139,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", type=Path, help="also write the figures here")
     parser.add_argument("--quick", action="store_true", help="seed 0 only, one fit repeat")
+    parser.add_argument("--timings-only", action="store_true", help="skip the AUC tables")
     args = parser.parse_args()
     seeds = [0] if args.quick else [0, 1, 2, 3, 4]
     registries = load_registries(get_plugin_manager([graspaff.builtin], entry_points=False))
@@ -115,10 +156,11 @@ def main() -> None:
             out["timings"][ds][name] = t
             print(
                 f"  {name:14s} fit {t['fit_s']:.3f} s   one query {t['predict_one_ms']:.2f} ms"
-                f"   1,000 queries {t['predict_1000_s']:.3f} s",
+                f"   1,000 queries {t['predict_1000_s']:.3f} s"
+                f"   1,000 scored {t['predict_1000_soft_s']:.3f} s",
                 flush=True,
             )
-    for ds, worlds in datasets.items():
+    for ds, worlds in datasets.items() if not args.timings_only else ():
         print(f"zero-shot ROC AUC on {ds}, seeds {seeds}:")
         out["zero_shot"][ds] = auc_table(registries, worlds, seeds)
         print(markdown(out["zero_shot"][ds], paper=ds == "ardon2019"))

@@ -104,3 +104,30 @@ def test_query_from_the_command_line(tmp_path) -> None:
     )
     assert bad.returncode == 2
     assert "moon" in bad.stdout and "kitchen" in bad.stdout
+
+
+@pytest.mark.skipif("mln" not in REGISTRIES["reasoner"], reason="graspaff.mln absent")
+def test_scored_query_values_are_soft_evidence(tmp_path) -> None:
+    from graspaff.tasks.query import parse_scores
+
+    assert parse_scores("shape", "cube") == {"cube": 1.0}
+    assert parse_scores("shape", "cube:0.7, sphere:0.3") == {"cube": 0.7, "sphere": 0.3}
+    for bad in ("cube:x", "cube:-1", "cube:0,sphere:0", ":0.5"):
+        with pytest.raises(GraspaffError):
+            parse_scores("shape", bad)
+    base = ["task=query", "+reasoner=mln", "features=visual", *SMALL]
+    answers: dict[str, dict] = {}
+    for shape in ("cylinder", "cube", "'cylinder:0.5,cube:0.5'"):
+        cfg = compose_cfg(*base, f"query.shape={shape}")
+        answers[shape] = run_task(cfg, REGISTRIES, tmp_path / str(len(answers)), QUIET)
+    soft = answers["'cylinder:0.5,cube:0.5'"]
+    assert soft["evidence"]["shape"] == {"cylinder": 0.5, "cube": 0.5}
+    for affordance, p in soft["affordances"].items():
+        a, b = (
+            answers["cylinder"]["affordances"][affordance],
+            answers["cube"]["affordances"][affordance],
+        )
+        assert p == pytest.approx(0.5 * a + 0.5 * b, abs=1e-9)  # Jeffrey's rule: the mixture
+    cfg = compose_cfg(*base, "query.shape='cylinder:0.5,unobtainium:0.5'")
+    with pytest.raises(UnknownAttributeValue):
+        run_task(cfg, REGISTRIES, tmp_path / "bad", QUIET)

@@ -201,3 +201,98 @@ def test_mln_sums_out_hidden_attributes_exactly(worlds) -> None:
         joint[a, r] += q
     np.testing.assert_allclose(ga.p, joint, atol=1e-9)
     assert ga.explanation and all(c > 0 for _, c in ga.explanation)
+
+
+@pytest.mark.skipif("mln" not in REGISTRIES["reasoner"], reason="graspaff.mln absent")
+def test_mln_fixed_prior_learns_exactly_what_the_engine_learns(worlds) -> None:
+    from graspaff.mln import MLN, Database, learn
+    from graspaff.reasoners.mln import world_atoms
+
+    reasoner = REGISTRIES["reasoner"].build("mln", sigma_grid=[], prior_sigma=1.0)
+    attributes = ["shape", "category"]
+    reasoner.fit(worlds, attributes, np.random.default_rng(0))
+    dbs = [Database.from_atoms(world_atoms(w, attributes)) for w in worlds]
+    ref = learn(MLN.from_text(reasoner.templates(attributes)), dbs, "bpll", prior_sigma=1.0)
+    np.testing.assert_allclose(
+        [f.weight for f in reasoner.mln.formulas], [f.weight for f in ref.formulas], atol=1e-9
+    )
+    assert reasoner.prior_sigma == 1.0 and reasoner.cv_scores == {}
+
+
+@pytest.mark.skipif("mln" not in REGISTRIES["reasoner"], reason="graspaff.mln absent")
+@pytest.mark.parametrize("metric", ["auc", "loglik"])
+def test_mln_chooses_its_prior_by_grouped_cross_validation(worlds, metric) -> None:
+    grid = [0.5, 2.0]
+    reasoner = REGISTRIES["reasoner"].build("mln", sigma_grid=grid, cv_folds=3, cv_metric=metric)
+    reasoner.fit(worlds, ["shape", "material"], np.random.default_rng(0))
+    assert set(reasoner.cv_scores) == set(grid)
+    best = max(reasoner.cv_scores.values())
+    assert reasoner.cv_scores[reasoner.prior_sigma] == best
+    for bad in ({"sigma_grid": [0.0]}, {"cv_metric": "accuracy"}, {"soft_evidence": "maybe"}):
+        with pytest.raises(ReasonerError):
+            REGISTRIES["reasoner"].build("mln", **bad)
+
+
+def _soft_fixture(worlds, mode):
+    reasoner = REGISTRIES["reasoner"].build("mln", sigma_grid=[], soft_evidence=mode)
+    reasoner.fit(worlds, list(ATTRIBUTES), np.random.default_rng(0))
+    shapes = reasoner.vocabulary["shape"][:2]
+    return reasoner, shapes
+
+
+@pytest.mark.skipif("mln" not in REGISTRIES["reasoner"], reason="graspaff.mln absent")
+@pytest.mark.parametrize("mode", ["jeffrey", "virtual"])
+def test_mln_certain_labels_are_unchanged_by_soft_evidence(worlds, mode) -> None:
+    reasoner, shapes = _soft_fixture(worlds, mode)
+    best, _ = _soft_fixture(worlds, "best")
+    rest = {"material": "glass", "texture": "smooth"}
+    certain = Labels.certain({"shape": shapes[0], **rest})
+    padded = Labels({"shape": {shapes[0]: 1.0, shapes[1]: 0.0}, **certain.scores})
+    for labels in (certain, padded):
+        np.testing.assert_allclose(reasoner.predict(labels).p, best.predict(certain).p, atol=1e-12)
+
+
+@pytest.mark.skipif("mln" not in REGISTRIES["reasoner"], reason="graspaff.mln absent")
+def test_mln_soft_labels_interpolate(worlds) -> None:
+    jeffrey, shapes = _soft_fixture(worlds, "jeffrey")
+    virtual, _ = _soft_fixture(worlds, "virtual")
+    given = {"material": "glass", "category": "crockery"}
+    rest = Labels.certain(given).scores
+    a, b = (jeffrey.predict(Labels.certain({"shape": s, **given})) for s in shapes)
+    soft = Labels({"shape": {shapes[0]: 0.7, shapes[1]: 0.3}, **rest})
+    # Jeffrey's rule with one scored attribute: exactly the mixture of the certain answers
+    np.testing.assert_allclose(jeffrey.predict(soft).p, 0.7 * a.p + 0.3 * b.p, atol=1e-9)
+    # virtual evidence: the mixture weighted by the KB's own P(shape | rest) times the scores
+    atoms = [virtual.model.space.names[virtual._index["shape"][k]] for k in range(2)]
+    ev = virtual._evidence([virtual._observed(Labels(rest))], [[]])
+    prior = virtual.compiled.query_batch(ev, virtual.compiled.queries(atoms), closed_world=False)[0]
+    w = prior * np.array([0.7, 0.3])
+    w /= w.sum()
+    np.testing.assert_allclose(virtual.predict(soft).p, w[0] * a.p + w[1] * b.p, atol=1e-9)
+    # two scored attributes: still inside the hull of the four certain answers
+    materials = jeffrey.vocabulary["material"][:2]
+    corners = [
+        jeffrey.predict(Labels.certain({"shape": s, "material": m, "category": "crockery"})).p
+        for s in shapes
+        for m in materials
+    ]
+    two = jeffrey.predict(
+        Labels(
+            {
+                "shape": {shapes[0]: 0.6, shapes[1]: 0.4},
+                "material": {materials[0]: 0.2, materials[1]: 0.8},
+                "category": {"crockery": 1.0},
+            }
+        )
+    ).p
+    assert np.all(two >= np.min(corners, axis=0) - 1e-9)
+    assert np.all(two <= np.max(corners, axis=0) + 1e-9)
+    check_ga(jeffrey.predict(soft))
+
+
+@pytest.mark.skipif("svm_kb" not in REGISTRIES["reasoner"], reason="svm_kb absent")
+def test_svm_kb_takes_soft_labels(worlds) -> None:
+    reasoner = REGISTRIES["reasoner"].build("svm_kb", sigma_grid=[])
+    reasoner.fit(worlds, ["shape", "material"], np.random.default_rng(0))
+    shapes = reasoner.vocabulary["shape"][:2]
+    check_ga(reasoner.predict(Labels({"shape": {shapes[0]: 0.5, shapes[1]: 0.5}})))

@@ -22,16 +22,40 @@ terms that do not depend on the query.  The templates are generated as pracmln-f
 text (:func:`template_text`) and expanded by the engine.
 
 Learning: blockwise pseudo-log-likelihood (BPLL, every functional block given the rest) with a
-zero-mean Gaussian prior (``prior_sigma``), L-BFGS, closed world, on the training worlds whose
-region is 1-3 (the four noisy-region worlds of the authors' data are left out of the MLN).
+zero-mean Gaussian prior, L-BFGS, closed world, on the training worlds whose region is 1-3 (the
+four noisy-region worlds of the authors' data are left out of the MLN).  The model is grounded
+once (``graspaff.mln.compile_mln``) and its BPLL objective (``graspaff.mln.learn.pll_problem``)
+is built once; the fit is the same optimisation as :func:`graspaff.mln.learn` (weights equal to
+it), with identical worlds merged.  The prior's std is ``prior_sigma``, or, when ``sigma_grid``
+is given, the grid value with the best mean held-out score (``cv_metric``: affordance ROC AUC,
+or log P(a | x)) over ``cv_folds`` folds of the *training* worlds grouped by signature (so every
+held-out signature is unseen, as in the zero-shot protocol).  The folds reuse the one BPLL
+objective with the held-out worlds' multiplicities set to 0, so the search costs a few L-BFGS
+runs, not a grounding each.
 
-Inference is exact, by the engine's compiled batch query (``graspaff.mln.compile_mln``,
-``CompiledModel.query_batch`` of ``hasAffordance(x,?a) ^ graspRegion(x,?g)``): the attribute
+Inference is exact, by the engine's compiled batch query
+(``CompiledModel.query_batch`` of ``hasAffordance(x,?a) ^ graspRegion(x,?g)``): the attribute
 blocks are evidence, so the ground network reduces to the affordance and region blocks
 (|A|·|R| = 39 states on the authors' data).  An attribute that is not observed is left unknown
 and summed out by the engine; so is an observed value the training worlds never showed (it has
-no formula).  Scored labels (a perception stage's distributions) are reduced to each
-attribute's best value.
+no formula).
+
+Scored labels (a perception stage's distributions) are soft evidence, ``soft_evidence``:
+
+- ``jeffrey`` (default): Jeffrey's rule.  The scores are the posterior of each attribute given
+  the image; P(a, r | image) = Σ_v Q(v) P(a, r | v, rest) where Q is the KB's own distribution of
+  the scored attributes' values given the rest of the evidence, rescaled (iterative proportional
+  fitting) until each scored attribute's marginal equals its scores.  With one scored attribute
+  this is exactly the mixture Σ_v p(v) P(a, r | v, rest).  One exact engine query per set of
+  scored attributes gives the table P(v, a, r | rest) over the scores' support.
+- ``virtual``: Pearl's virtual evidence: the scores are likelihoods, the block gets the factor
+  p(v).  The engine's soft evidence ``q`` on an atom is the unit factor ``log(q / (1 − q))``, so
+  the reasoner passes ``q = p / (1 + p)``; the answer is the mixture weighted by
+  P_KB(v | rest) · p(v).
+- ``best``: the best value only, as a certain label (the old behaviour).
+
+A label with one positive score is hard evidence in every mode, so certain labels give the same
+answer in all three.
 
 ``p[a, r]`` is P(hasAffordance(x,a) ^ graspRegion(x,r) | evidence), ``p_affordance[a]`` the
 marginal P(hasAffordance(x,a) | evidence).  The explanation lists the ground formulas that
@@ -90,11 +114,13 @@ _VARS: Mapping[str, str] = {
 class MLNConfig:
     """``+reasoner=mln``: the formula set, the prior, the learner."""
 
-    prior_sigma: float = 1.0  # std of the Gaussian prior when no grid is searched
-    # candidate prior stds, chosen by signature-grouped cross-validation on the training worlds
-    # (mean one-vs-rest affordance ROC AUC of the held-out folds); [] = use prior_sigma
-    sigma_grid: list[float] = field(default_factory=lambda: [0.5, 1.0, 2.0, 4.0, 16.0])
+    prior_sigma: float = 1.0  # std of the zero-mean Gaussian prior when sigma_grid is empty
+    # candidate prior stds, chosen in fit by signature-grouped cross-validation on the training
+    # worlds only (e.g. [0.5, 1, 2, 4, 16]); [] (default) = prior_sigma.  Off by default: on the
+    # design seeds 100-109 it did not beat the fixed std (docs/results.md).
+    sigma_grid: list[float] = field(default_factory=list)
     cv_folds: int = 4
+    cv_metric: str = "auc"  # auc (mean one-vs-rest affordance AUC) | loglik (mean log P(a | x))
     soft_evidence: str = "jeffrey"  # jeffrey | virtual | best: how scored labels enter
     method: str = "bpll"  # bpll | pll
     maxiter: int = 500
@@ -158,6 +184,14 @@ def world_atoms(world: World, attributes: Sequence[str]) -> list[str]:
     ]
 
 
+def _outer(factors: Sequence[FloatArray]) -> FloatArray:
+    """``out[b, i, j, ...] = f0[b, i] · f1[b, j] · ...`` for per-row factors ``f_k[b, n_k]``."""
+    out = factors[0]
+    for f in factors[1:]:
+        out = out[..., None] * f.reshape(f.shape[0], *([1] * (out.ndim - 1)), f.shape[1])
+    return out
+
+
 class MLNReasoner:
     """See the module docstring."""
 
@@ -169,7 +203,9 @@ class MLNReasoner:
                 f"mln: soft_evidence must be jeffrey, virtual or best, got {config.soft_evidence!r}"
             )
         if any(not s > 0 for s in config.sigma_grid):
-            raise ReasonerError(f"mln: every sigma_grid value must be positive: {config.sigma_grid}")
+            raise ReasonerError(f"mln: sigma_grid values must be positive: {config.sigma_grid}")
+        if config.cv_metric not in ("auc", "loglik"):
+            raise ReasonerError(f"mln: cv_metric must be auc or loglik, got {config.cv_metric!r}")
         if config.method not in ("bpll", "pll"):
             raise ReasonerError(f"mln: method must be bpll or pll, got {config.method!r}")
         if not config.prior_sigma > 0:
@@ -335,18 +371,24 @@ class MLNReasoner:
         scores: dict[float, list[float]] = {s: [] for s in grid}
         folds = GroupKFold(n_splits=min(c.cv_folds, n_groups))
         for train, test in folds.split(truth, groups=groups):
-            counts = np.bincount(inverse[train], minlength=problem.multiplicity.size)
+            counts = np.bincount(inverse[train], minlength=len(problem.multiplicity))
             evidence, known = self._held_out_evidence(truth, train, test, worlds)
             held = [worlds[i].affordance for i in test]
             theta = initial
             for sigma in grid:  # ascending: warm start from the stronger prior's solution
                 theta = self._learn_weights(problem, counts.astype(float), sigma, theta)
                 self.model.weights = theta
-                assert self.compiled is not None
+                assert self.compiled is not None and self._queries is not None
                 joint = self.compiled.query_batch(evidence, self._queries, closed_world=False)
                 p = joint[:, self._query_order].reshape(len(test), len(self.affordances), -1)
+                p_aff = p.sum(axis=2)
+                if c.cv_metric == "loglik":
+                    truth_idx = [self.affordances.index(a) for a in held]
+                    picked = p_aff[np.arange(len(test)), truth_idx]
+                    scores[sigma].append(float(np.mean(np.log(np.maximum(picked, 1e-12)))))
+                    continue
                 auc, per = mean_affordance_auc(
-                    held, [self.affordances[k] for k in known], p.sum(axis=2)[:, known]
+                    held, [self.affordances[k] for k in known], p_aff[:, known]
                 )
                 if per:
                     scores[sigma].append(auc)
@@ -384,7 +426,9 @@ class MLNReasoner:
             if x in ("affordance", "region"):
                 ev[:, block] = np.nan
             else:
-                rows = [k for k, i in enumerate(test) if worlds[i].values[x] not in seen]
+                rows = np.array(
+                    [k for k, i in enumerate(test) if worlds[i].values[x] not in seen], dtype=int
+                )
                 ev[np.ix_(rows, block)] = np.nan
             ev[:, block[unseen]] = 0.0
         known = np.array([a in {worlds[i].affordance for i in train} for a in self.affordances])
@@ -405,16 +449,18 @@ class MLNReasoner:
             raise ReasonerError(f"{self.name}: predict before fit")
         values = [self._observed(lab) for lab in labels]
         evidence = self._evidence(values, self._extra_query_atoms(values))
-        soft = (evidence > 0) & (evidence < 1)
-        if self.config.soft_evidence == "jeffrey" and soft.any():
-            evidence = self._jeffrey(evidence, values)
         joint = self.compiled.query_batch(evidence, self._queries, closed_world=False)
-        joint = np.clip(joint[:, self._query_order], 0.0, 1.0)
+        joint = joint[:, self._query_order]
+        if self.config.soft_evidence == "jeffrey":
+            joint = self._jeffrey(evidence, values, joint)
+        joint = np.clip(joint, 0.0, 1.0)
         shape = (len(self.affordances), len(self.regions))
         out = []
         for i in range(len(labels)):
             p = joint[i].reshape(shape)
-            why = self._explain(self._best_world(evidence[i], values[i]), joint[i]) if explain else ()
+            why = (
+                self._explain(self._best_world(evidence[i], values[i]), joint[i]) if explain else ()
+            )
             out.append(
                 GraspAffordance(
                     self.affordances, self.regions, p, np.clip(p.sum(axis=1), 0.0, 1.0), why
@@ -477,52 +523,92 @@ class MLNReasoner:
         self,
         evidence: FloatArray,
         values: Sequence[Mapping[str, Mapping[str, float]]],
-        iterations: int = 100,
-        tol: float = 1e-7,
+        joint: FloatArray,
+        iterations: int = 1000,
+        tol: float = 1e-10,
     ) -> FloatArray:
-        """Soft evidence by Jeffrey's rule: rescale the virtual-evidence factors until every
-        scored attribute's posterior marginal equals its scores (iterative proportional fitting;
-        exact after one step when one attribute is scored).  With one scored attribute the
-        answer is the mixture ``Σ_v p(v) P(a, r | v, rest)``."""
+        """``joint`` with the rows that have scored attributes answered by Jeffrey's rule: the
+        posterior over the scored attributes' values is the KB's, reweighted until each scored
+        attribute's marginal equals its scores (iterative proportional fitting, exact after one
+        step when one attribute is scored); then
+        ``P(a, r) = Σ_v Q(v) P(a, r | v, rest)``.  One exact engine query per set of scored
+        attributes gives the table ``P(v, a, r | rest)`` over the scores' support; the fitting
+        is done on that table."""
         assert self.compiled is not None
-        targets = np.full(evidence.shape, np.nan)
+        out = joint.copy()
+        groups: dict[tuple[str, ...], list[int]] = {}
         for i, v in enumerate(values):
-            for x, scores in v.items():
-                if sum(1 for p in scores.values() if p > 0) > 1:
-                    block = self._index[x]
-                    targets[i, block] = [scores.get(u, 0.0) for u in self.vocabulary[x]]
-        soft_rows = np.flatnonzero(np.isfinite(targets).any(axis=1))
-        blocks = [
-            np.array(self._index[x])
-            for x in self.attributes
-            if np.isfinite(targets[np.ix_(soft_rows, self._index[x])]).any()
-        ]
-        names = [self.model.space.names[a] for b in blocks for a in b]  # type: ignore[union-attr]
-        queries = self.compiled.queries(names)
-        columns = np.concatenate(blocks)
-        target = targets[np.ix_(soft_rows, columns)]
-        scored = np.isfinite(target) & (target > 0)
-        ev = evidence[soft_rows]
-        odds = np.where(scored, np.nan_to_num(target), 0.0)  # the block factors, start = scores
-        for _ in range(iterations):
-            ev[:, columns] = np.where(
-                scored, odds / (1.0 + odds), np.where(np.isfinite(target), 0.0, ev[:, columns])
+            scored = tuple(x for x in self.attributes if len(v.get(x, {})) > 1)
+            if scored:
+                groups.setdefault(scored, []).append(i)
+        n_a, n_r = len(self.affordances), len(self.regions)
+        chunks = []
+        for scored, rows in groups.items():  # bound the table: rows × support × |A| × |R|
+            size = n_a * n_r
+            for x in scored:
+                size *= len({u for i in rows for u in values[i][x]})
+            step = max(1, 2_000_000 // size)
+            chunks += [(scored, rows[k : k + step]) for k in range(0, len(rows), step)]
+        for scored, rows in chunks:
+            support = [
+                [u for u in self.vocabulary[x] if any(u in values[i][x] for i in rows)]
+                for x in scored
+            ]
+            ev = evidence[rows].copy()
+            for x in scored:  # the support is hidden (no factor), the rest false
+                block = self._index[x]
+                for k, i in enumerate(rows):
+                    ev[k, block] = [
+                        np.nan if u in values[i][x] else 0.0 for u in self.vocabulary[x]
+                    ]
+            atoms = [
+                [
+                    *(
+                        self._index[x][self.vocabulary[x].index(u)]
+                        for x, u in zip(scored, combo, strict=True)
+                    ),
+                    self._index["affordance"][a],
+                    self._index["region"][r],
+                ]
+                for combo in itertools.product(*support)
+                for a in range(n_a)
+                for r in range(n_r)
+            ]
+            queries = QuerySet(
+                [str(q) for q in range(len(atoms))],
+                np.array(atoms, dtype=np.int64),
+                np.ones((len(atoms), len(scored) + 2), dtype=bool),
+                frozenset(PREDICATES[x] for x in (*scored, "affordance", "region")),
+                np.zeros(len(atoms), dtype=bool),
             )
-            marginal = self.compiled.query_batch(ev, queries, closed_world=False)
-            if np.nanmax(np.abs(np.where(scored, marginal - target, 0.0))) < tol:
-                break
-            odds = np.where(scored, odds * target / np.maximum(marginal, 1e-300), 0.0)
-            start = 0
-            for b in blocks:  # keep every block's factors on the scale of the scores
-                part = odds[:, start : start + len(b)]
-                total = part.sum(axis=1, keepdims=True)
-                odds[:, start : start + len(b)] = np.where(total > 0, part / total, part)
-                start += len(b)
-        out = evidence.copy()
-        ev[:, columns] = np.where(
-            scored, odds / (1.0 + odds), np.where(np.isfinite(target), 0.0, ev[:, columns])
-        )
-        out[soft_rows] = ev
+            dims = [len(u) for u in support]
+            table = self.compiled.query_batch(ev, queries, closed_world=False)
+            table = table.reshape(len(rows), *dims, n_a, n_r)
+            mass = table.sum(axis=(-2, -1))  # P(v | rest) over the support
+            target = [
+                np.array([[values[i][x].get(u, 0.0) for u in sup] for i in rows])
+                for x, sup in zip(scored, support, strict=True)
+            ]
+            lam = [np.ones_like(t) for t in target]
+            axes = tuple(range(1, len(dims) + 1))
+
+            for _ in range(iterations):
+                worst = 0.0
+                for j in range(len(scored)):
+                    q = mass * _outer(lam)
+                    q = q / np.maximum(q.sum(axis=axes, keepdims=True), 1e-300)
+                    marg = q.sum(axis=tuple(a for a in axes if a != j + 1))
+                    worst = max(worst, float(np.abs(marg - target[j]).max()))
+                    lam[j] = np.where(
+                        target[j] > 0, lam[j] * target[j] / np.maximum(marg, 1e-300), 0.0
+                    )
+                    lam[j] = lam[j] / np.maximum(lam[j].max(axis=1, keepdims=True), 1e-300)
+                if worst < tol:
+                    break
+            f = _outer(lam)
+            z = np.maximum((mass * f).sum(axis=axes), 1e-300)
+            pair = (table * f[..., None, None]).sum(axis=axes) / z[:, None, None]
+            out[rows] = pair.reshape(len(rows), n_a * n_r)
         return out
 
     def _best_world(

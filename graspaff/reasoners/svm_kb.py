@@ -16,7 +16,17 @@ What is done here, concretely:
    training worlds come from SVMs fitted on the other folds (``folds``-fold cross-fitting
    grouped by object signature); queries get the ranks of the SVM fitted on all training worlds.
 
-Inference is the ``mln`` reasoner's exact enumeration with the SVM evidence added.
+Inference is the ``mln`` reasoner's exact enumeration with the SVM evidence added; the prior
+(and its optional cross-validated choice) and the soft evidence of scored labels are the ``mln``
+reasoner's (the SVM ranks the expected one-hot vector of scored labels).
+
+How this relates to Zhu et al.  There, ranking SVMs score attributes *from images* and the scores
+are the MLN KB's evidence.  Table I here has no images: the attributes are given (certain
+labels), so that pipeline alone would reduce to the ``mln`` KB with hard evidence, exactly.  What
+carries over is the structure "a discriminative ranking SVM's scores feed the KB as evidence,
+and the KB learns how far to trust them": here the SVM ranks the affordances from the
+attributes.  With scored labels from a perception stage the attribute scores also enter the KB
+as soft evidence, as in Zhu et al.
 """
 
 from __future__ import annotations

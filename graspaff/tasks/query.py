@@ -7,8 +7,11 @@ probability) list, most probable first, with the marginal P(affordance) and, whe
 gives one, an explanation (for ``mln``: the formulas that contributed most).  ``query.json`` in
 the run folder holds the same, written atomically.
 
-An attribute left ``null`` is not observed.  A value outside the dataset's vocabulary fails
-with :class:`graspaff.reasoners.common.UnknownAttributeValue`, which lists the known values.
+An attribute left ``null`` is not observed.  A value may carry scores, as a perception stage's
+labels do: ``'query.shape="cylinder:0.7,cone:0.3"'`` (quoted for Hydra); the reasoner then gets
+those scores (for ``mln``/``svm_kb``: soft evidence, see :mod:`graspaff.reasoners.mln`).  A
+value outside the dataset's vocabulary fails with
+:class:`graspaff.reasoners.common.UnknownAttributeValue`, which lists the known values.
 An observed attribute that is not in the feature set is reported and ignored.
 """
 
@@ -42,12 +45,35 @@ def query_evidence(query: Mapping[str, Any]) -> dict[str, str]:
     return {a: str(query[a]) for a in ATTRIBUTES if query.get(a) is not None}
 
 
+def parse_scores(attribute: str, text: str) -> dict[str, float]:
+    """``"cube"`` → ``{"cube": 1.0}``; ``"cube:0.7,sphere:0.3"`` → those scores."""
+    if ":" not in text:
+        return {text.strip(): 1.0}
+    scores: dict[str, float] = {}
+    for part in text.split(","):
+        value, _, score = part.partition(":")
+        try:
+            p = float(score)
+        except ValueError:
+            p = -1.0
+        if not value.strip() or not p >= 0:
+            raise ConfigError(
+                f"query.{attribute}: expected 'value' or 'value:score,value:score' with scores "
+                f">= 0, got {text!r}"
+            )
+        scores[value.strip()] = p
+    if not sum(scores.values()) > 0:
+        raise ConfigError(f"query.{attribute}: the scores of {text!r} are all zero")
+    return scores
+
+
 def check_vocabulary(evidence: Mapping[str, str], worlds: Sequence[World]) -> None:
     """Raise :class:`UnknownAttributeValue` for a value no world shows."""
-    for attribute, value in evidence.items():
+    for attribute, text in evidence.items():
         vocabulary = sorted({w.values[attribute] for w in worlds})
-        if value not in vocabulary:
-            raise UnknownAttributeValue(attribute, value, vocabulary)
+        for value in parse_scores(attribute, text):
+            if value not in vocabulary:
+                raise UnknownAttributeValue(attribute, value, vocabulary)
 
 
 def result_of(ga: GraspAffordance, top_k: int) -> dict[str, Any]:
@@ -81,11 +107,15 @@ class QueryTask:
         ignored = sorted(set(evidence) - set(used))
         reasoner = ctx.registries["reasoner"].build(cfg.reasoner)
         reasoner.fit(worlds, attributes, np.random.default_rng(int(cfg.seed)))
-        ga: GraspAffordance = reasoner.predict(Labels.certain(used))
+        scores = {a: parse_scores(a, v) for a, v in used.items()}
+        ga: GraspAffordance = reasoner.predict(Labels(scores))
+        shown: dict[str, Any] = {
+            a: next(iter(sc)) if len(sc) == 1 else sc for a, sc in scores.items()
+        }
         result = {
             "reasoner": str(cfg.reasoner.name),
             "features": str(cfg.features.name),
-            "evidence": used,
+            "evidence": shown,
             "ignored": ignored,
             "dataset": source,
             "n_worlds": len(worlds),
@@ -98,7 +128,15 @@ class QueryTask:
 
     @staticmethod
     def _print(console: Any, result: Mapping[str, Any]) -> None:
-        seen = ", ".join(f"{a}={v}" for a, v in result["evidence"].items()) or "(nothing observed)"
+        seen = (
+            ", ".join(
+                f"{a}={v}"
+                if isinstance(v, str)
+                else f"{a}=" + "/".join(f"{u}:{p:g}" for u, p in v.items())
+                for a, v in result["evidence"].items()
+            )
+            or "(nothing observed)"
+        )
         table = Table(title=f"GA_r from {result['reasoner']} ({result['features']}): {seen}")
         for column, justify in (
             ("#", "right"),

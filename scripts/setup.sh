@@ -15,7 +15,10 @@ python3 -m venv .venv
 # torch 2.13.0 is the CPU build; an unpinned torch would pull a multi-GB CUDA build.
 .venv/bin/python -m pip install --quiet torch==2.13.0
 .venv/bin/python -m pip install --quiet -e '.[test,sim,perception]'
+# All plugins in one call, so that one plugin's dependency on another resolves locally.
+plugins=()
 for plugin in plugins/*/; do
-  [ -f "$plugin/pyproject.toml" ] && .venv/bin/python -m pip install --quiet -e "$plugin"
+  [ -f "$plugin/pyproject.toml" ] && plugins+=(-e "$plugin")
 done
+[ ${#plugins[@]} -gt 0 ] && .venv/bin/python -m pip install --quiet "${plugins[@]}"
 echo "graspaff is set up in .venv"

@@ -16,8 +16,9 @@ from graspaff.cli import config_dir, run_task
 from graspaff.config import store_configs
 from graspaff.data import embedded_worlds, read_worlds, split_by_signature
 from graspaff.plugins import get_plugin_manager, load_registries
+from graspaff.reasoners.common import mean_affordance_auc
 from graspaff.registry import ConfigError
-from graspaff.tasks.zero_shot import evaluate_seed, mean_affordance_auc, summarise
+from graspaff.tasks.zero_shot import evaluate_seed, summarise
 from graspaff.types import World
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "datasets" / "ardon2019"

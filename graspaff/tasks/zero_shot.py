@@ -33,11 +33,10 @@ from typing import Any
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 from rich.table import Table
-from sklearn.metrics import roc_auc_score
 
 from graspaff.data import resolve_worlds, split_by_signature, write_atomic
 from graspaff.hookspecs import SemanticRelation
-from graspaff.reasoners.common import labels_of
+from graspaff.reasoners.common import labels_of, mean_affordance_auc
 from graspaff.registry import ConfigError, RunContext
 from graspaff.types import World
 
@@ -52,23 +51,6 @@ class ZeroShotConfig:
 
     test_fraction: float = 0.3
     resume: bool = True
-
-
-def mean_affordance_auc(
-    truth: Sequence[str], affordances: Sequence[str], scores: np.ndarray
-) -> tuple[float, dict[str, float]]:
-    """Mean one-vs-rest ROC AUC of ``scores`` ``(n, len(affordances))`` against ``truth``.
-
-    Only affordances with at least one positive and one negative test world count; returns the
-    mean (NaN when none counts) and the AUC of each that did.
-    """
-    y = np.asarray(truth)
-    per: dict[str, float] = {}
-    for k, a in enumerate(affordances):
-        positive = y == a
-        if positive.any() and not positive.all():
-            per[a] = float(roc_auc_score(positive, scores[:, k]))
-    return (float(np.mean(list(per.values()))) if per else float("nan")), per
 
 
 def evaluate_seed(

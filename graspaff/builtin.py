@@ -11,6 +11,7 @@ from graspaff.select import BestConfig, BestRegion
 from graspaff.tasks.listing import ListConfig, ListTask
 from graspaff.tasks.pipeline import PipelineConfig, PipelineTask
 from graspaff.tasks.query import QueryTask, QueryTaskConfig
+from graspaff.tasks.robot_trials import RobotTrialsConfig, RobotTrialsTask
 from graspaff.tasks.zero_shot import ZeroShotConfig, ZeroShotTask
 
 
@@ -25,6 +26,7 @@ def register_tasks(register: Register) -> None:
     register("pipeline", PipelineTask, PipelineConfig)
     register("zero_shot", ZeroShotTask, ZeroShotConfig)
     register("query", QueryTask, QueryTaskConfig)
+    register("robot_trials", RobotTrialsTask, RobotTrialsConfig)
 
 
 @hookimpl

@@ -66,9 +66,24 @@ class EvalConfig:
 
 @dataclass
 class TrialsConfig:
-    """Robot experiments (``task=robot_trials``): trials per object class."""
+    """Robot experiments (``task=robot_trials``, paper Table II).
+
+    ``per_class`` trials of each robot-test class (``classes``: a subset; empty: all 16), spread
+    over ``scenes`` where the class is found; ``jobs`` local worker processes; shard ``shard`` of
+    ``num_shards`` (cluster runs); ``dir``: where the per-trial files go (None: the run dir's
+    ``trials/``); ``compare``: extra KBs scored on the same perceived labels, as
+    ``REASONER[:FEATURES]`` (detection and d_h only); ``figures``: a scene figure per trial.
+    """
 
     per_class: int = 25
+    classes: list[str] = field(default_factory=list)
+    scenes: list[str] = field(default_factory=lambda: ["kitchen", "dining_room", "office"])
+    jobs: int = 2
+    shard: int = 0
+    num_shards: int = 1
+    dir: str | None = None
+    compare: list[str] = field(default_factory=lambda: ["l1_logistic", "l1_logistic:categorical"])
+    figures: bool = True
 
 
 @dataclass

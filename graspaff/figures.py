@@ -1,11 +1,14 @@
 """Figures: the head-camera image with grasp regions colour-coded and the top (affordance,
-region) labels sized by probability (the paper's Fig. 1 / Fig. 6)."""
+region) labels sized by probability (the paper's Fig. 1 / Fig. 6); the robot experiment's
+Fig. 5 (normalised (affordance, region) weights per shape context) and Table II as bars."""
 
 from __future__ import annotations
 
 import os
 import tempfile
+from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -89,4 +92,117 @@ def scene_figure(
                 color=REGION_COLOURS.get(region, (0.0, 0.0, 0.0)),
             )
     fig.subplots_adjust(left=0, right=1, top=1, bottom=legend / (h / 100 + legend))
+    save_atomic(fig, path)
+
+
+def fig5_weights(
+    records: Sequence[Mapping[str, Any]], path: Path, min_weight: float = 0.05
+) -> None:
+    """The paper's Fig. 5 from a robot experiment's trials: per shape context, the KB's GA_r
+    averaged over that context's trials (each trial's ``ga_r``, predicted from its perceived
+    labels by the held-out KB) and normalised to a maximum of 1; affordances whose normalised
+    weight stays below ``min_weight`` in every context are left out."""
+    from graspaff.metrics import SHAPE_CONTEXTS
+
+    sums: dict[str, dict[tuple[str, int], float]] = {}
+    counts: dict[str, int] = {}
+    for r in records:
+        if not r.get("ga_r"):
+            continue
+        ctx = str(r["shape_context"])
+        counts[ctx] = counts.get(ctx, 0) + 1
+        acc = sums.setdefault(ctx, {})
+        for a, region, p in r["ga_r"]:
+            acc[(str(a), int(region))] = acc.get((str(a), int(region)), 0.0) + float(p)
+    contexts = [c for c in SHAPE_CONTEXTS if c in sums]
+    regions = [1, 2, 3]
+    weights: dict[str, np.ndarray] = {}
+    affordances = sorted({a for acc in sums.values() for a, _ in acc})
+    for ctx in contexts:
+        m = np.array([[sums[ctx].get((a, r), 0.0) for r in regions] for a in affordances])
+        m /= max(counts[ctx], 1)
+        weights[ctx] = m / m.max() if m.size and m.max() > 0 else m
+    shown = [
+        i
+        for i, _ in enumerate(affordances)
+        if any(weights[c][i].max() >= min_weight for c in contexts)
+    ]
+    fig = Figure(
+        figsize=(2.4 * max(len(contexts), 1) + 2.6, 0.32 * max(len(shown), 1) + 1.6),
+        layout="constrained",
+    )
+    axes = fig.subplots(1, max(len(contexts), 1), squeeze=False)[0]
+    image = None
+    for ax, ctx in zip(axes, contexts, strict=False):
+        m = weights[ctx][shown]
+        image = ax.imshow(m, cmap="viridis", vmin=0, vmax=1, aspect="auto")
+        ax.set_title(f"{ctx} (n={counts[ctx]})", fontsize=10)
+        ax.set_xticks(range(len(regions)), [f"r{r}" for r in regions])
+        ax.set_yticks(range(len(shown)), [affordances[i] for i in shown] if ax is axes[0] else [])
+        for (i, j), v in np.ndenumerate(m):
+            if v >= 0.1:
+                ax.text(
+                    j,
+                    i,
+                    f"{v:.2f}",
+                    ha="center",
+                    va="center",
+                    fontsize=7,
+                    color="black" if v > 0.6 else "white",
+                )
+    if image is not None:
+        fig.colorbar(image, ax=list(axes), shrink=0.8, label="normalised weight")
+    fig.suptitle("Fig. 5: normalised (affordance, region) weights per shape context", fontsize=11)
+    save_atomic(fig, path)
+
+
+def table2_figure(results: Mapping[str, Mapping[str, Any]], path: Path) -> None:
+    """Table II as bars: per shape context, detection %, grasp success %, their average and
+    d_h for each labelled result (``{label: robot_trials.json}``), the paper's numbers as
+    black markers."""
+    from graspaff.metrics import SHAPE_CONTEXTS
+    from graspaff.trials.aggregate import PAPER_AVG, PAPER_DETECTION
+
+    contexts = [c for c in SHAPE_CONTEXTS if any(c in r["per_shape"] for r in results.values())]
+    contexts.append("overall")
+    labels = list(results)
+    panels = (
+        ("detection", "detection %", PAPER_DETECTION),
+        ("grasp", "grasp success %", None),
+        ("avg", "average %", PAPER_AVG),
+        ("d_h", "d_h of the chosen region", None),
+    )
+    fig = Figure(figsize=(11, 6.5))
+    axes = fig.subplots(2, 2).ravel()
+    x = np.arange(len(contexts))
+    width = 0.8 / max(len(labels), 1)
+    for ax, (key, title, paper) in zip(axes, panels, strict=True):
+        for k, label in enumerate(labels):
+            r = results[label]
+            vals = []
+            for c in contexts:
+                s = r["overall"] if c == "overall" else r["per_shape"].get(c, {})
+                v = s.get(key)
+                vals.append(np.nan if v is None else float(v))
+            ax.bar(x - 0.4 + width * (k + 0.5), vals, width, label=label)
+        if paper is not None:
+            px = [i for i, c in enumerate(contexts) if c in paper]
+            ax.scatter(
+                px,
+                [paper[contexts[i]] for i in px],
+                marker="_",
+                s=400,
+                color="black",
+                linewidths=2.5,
+                label="paper",
+                zorder=3,
+            )
+        ax.set_xticks(x, contexts, fontsize=8)
+        ax.set_title(title, fontsize=10)
+        ax.set_ylim(0, 1.0 if key == "d_h" else 105)
+        ax.grid(axis="y", alpha=0.3)
+    handles, names = axes[0].get_legend_handles_labels()
+    fig.legend(handles, names, loc="lower center", ncol=min(len(names), 6), fontsize=8)
+    fig.suptitle("Table II (simulated) beside the paper", fontsize=11)
+    fig.subplots_adjust(bottom=0.14, hspace=0.35, top=0.9)
     save_atomic(fig, path)

@@ -5,6 +5,13 @@ features=visual,categorical``), :class:`CombineResults` reads every job's ``zero
 under the sweep folder and writes one table, rows reasoners and columns feature sets, as
 ``combined.json``, ``combined.csv`` and ``combined.md`` in the sweep folder (atomically), and
 prints it.  A sweep of another task, or one whose jobs all failed, writes nothing.
+
+A sweep of ``task=robot_trials`` (``graspaff -m task=robot_trials
++reasoner=mln,l1_logistic,decision_tree,svm_kb``, or shards ``trials.shard=0,1,2
+trials.num_shards=3``) is combined from every job's ``robot_trials.json``: jobs of the same
+reasoner and feature set (the shards of one experiment) are merged trial by trial and
+re-aggregated, and one row per (reasoner, features) is written as
+``combined_robot_trials.{json,csv,md}`` with the figure ``combined_robot_trials.png``.
 """
 
 from __future__ import annotations
@@ -112,6 +119,131 @@ def to_rich(table: Mapping[str, Any]) -> Table:
     return out
 
 
+TRIALS_RESULT = "robot_trials.json"
+
+
+def collect_trials(sweep_dir: Path) -> list[dict[str, Any]]:
+    """Every readable ``robot_trials.json`` under ``sweep_dir`` (one or two levels down)."""
+    results = []
+    for path in sorted(
+        [*sweep_dir.glob(f"*/{TRIALS_RESULT}"), *sweep_dir.glob(f"*/*/{TRIALS_RESULT}")]
+    ):
+        try:
+            data = json.loads(path.read_text())
+        except (OSError, ValueError):
+            continue
+        if isinstance(data, dict) and {"reasoner", "features", "trials"} <= set(data):
+            data["job_dir"] = str(path.parent.relative_to(sweep_dir))
+            results.append(data)
+    return results
+
+
+def combine_trials(results: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """One row per (reasoner, features): the trials of its jobs merged by trial id (a later
+    job folder wins) and re-aggregated (:func:`graspaff.trials.aggregate.aggregate`)."""
+    from graspaff.trials.aggregate import aggregate
+
+    merged: dict[str, dict[str, Any]] = {}
+    jobs: dict[str, list[str]] = {}
+    for r in sorted(results, key=lambda r: str(r.get("job_dir", ""))):
+        label = f"{r['reasoner']}/{r['features']}"
+        trials = merged.setdefault(label, {})
+        for t in r["trials"]:
+            trials[str(t["id"])] = t
+        jobs.setdefault(label, []).append(str(r.get("job_dir", "")))
+    order = {name: i for i, name in enumerate(REASONER_ORDER)}
+    labels = sorted(merged, key=lambda s: (order.get(s.split("/")[0], len(order)), s))
+    rows = {}
+    for label in labels:
+        table = aggregate(merged[label].values())
+        rows[label] = {
+            "per_shape": table["per_shape"],
+            "overall": table["overall"],
+            "failures": table["failures"],
+            "n_trials": len(merged[label]),
+            "jobs": jobs[label],
+        }
+    return {"metric": "robot trials per shape context (Table II)", "rows": rows}
+
+
+def trials_to_markdown(table: Mapping[str, Any]) -> str:
+    from graspaff.metrics import SHAPE_CONTEXTS
+    from graspaff.trials.aggregate import PAPER_AVG
+
+    head = [*SHAPE_CONTEXTS, "overall"]
+    lines = [
+        "| reasoner/features | n | " + " | ".join(f"{c} det/d_h/grasp/avg" for c in head) + " |",
+        "|---|---:|" + "---|" * len(head),
+    ]
+
+    def cell(s: Mapping[str, Any] | None) -> str:
+        if not s:
+            return "—"
+        f = [
+            "—" if s.get(k) is None else (f"{s[k]:.3f}" if k == "d_h" else f"{s[k]:.1f}")
+            for k in ("detection", "d_h", "grasp", "avg")
+        ]
+        return " / ".join(f)
+
+    for label, row in table["rows"].items():
+        cells = [cell(row["per_shape"].get(c)) for c in SHAPE_CONTEXTS] + [cell(row["overall"])]
+        lines.append(f"| {label} | {row['n_trials']} | " + " | ".join(cells) + " |")
+    paper = ["avg " + f"{PAPER_AVG[c]:.1f}" for c in SHAPE_CONTEXTS] + ["—"]
+    lines.append("| paper (on-robot avg) | 400 | " + " | ".join(paper) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def trials_to_csv(table: Mapping[str, Any]) -> str:
+    lines = ["reasoner_features,context,n,detection,d_h,grasp,avg"]
+    for label, row in table["rows"].items():
+        for ctx, s in [*row["per_shape"].items(), ("overall", row["overall"])]:
+            vals = [
+                "" if s.get(k) is None else f"{s[k]:.4f}"
+                for k in ("detection", "d_h", "grasp", "avg")
+            ]
+            lines.append(",".join([label, ctx, str(s["n"]), *vals]))
+    return "\n".join(lines) + "\n"
+
+
+def trials_to_rich(table: Mapping[str, Any]) -> Table:
+    from graspaff.metrics import SHAPE_CONTEXTS
+
+    out = Table(title="Table II sweep: avg % (detection %) per shape context")
+    out.add_column("reasoner/features")
+    for c in (*SHAPE_CONTEXTS, "overall"):
+        out.add_column(c, justify="right")
+    for label, row in table["rows"].items():
+        cells = []
+        for c in (*SHAPE_CONTEXTS, "overall"):
+            s = row["overall"] if c == "overall" else row["per_shape"].get(c)
+            if not s or s.get("avg") is None:
+                cells.append("—")
+            else:
+                cells.append(f"{s['avg']:.1f} ({s['detection']:.1f})")
+        out.add_row(label, *cells)
+    return out
+
+
+def write_combined_trials(sweep_dir: Path, console: Console | None = None) -> dict[str, Any] | None:
+    """Combine the robot-trials results under ``sweep_dir``; None when there are none."""
+    results = collect_trials(sweep_dir)
+    if not results:
+        return None
+    from graspaff.figures import table2_figure
+
+    table = combine_trials(results)
+    write_atomic(sweep_dir / "combined_robot_trials.json", json.dumps(table, indent=1))
+    write_atomic(sweep_dir / "combined_robot_trials.csv", trials_to_csv(table))
+    write_atomic(sweep_dir / "combined_robot_trials.md", trials_to_markdown(table))
+    table2_figure(table["rows"], sweep_dir / "combined_robot_trials.png")
+    if console is not None:
+        console.print(trials_to_rich(table))
+        console.print(
+            f"combined table written to {sweep_dir}/combined_robot_trials.{{json,csv,md,png}}"
+        )
+    return table
+
+
 def write_combined(sweep_dir: Path, console: Console | None = None) -> dict[str, Any] | None:
     """Combine the results under ``sweep_dir`` and write them; None when there are none."""
     results = collect(sweep_dir)
@@ -137,4 +269,6 @@ class CombineResults(Callback):
         except Exception:  # no hydra node: not a multirun we can combine
             return
         if sweep_dir.is_dir():
-            write_combined(sweep_dir, Console())
+            console = Console()
+            write_combined(sweep_dir, console)
+            write_combined_trials(sweep_dir, console)

@@ -1,0 +1,87 @@
+"""Wall time of the robot experiment (``task=robot_trials``): per trial, and an estimate for the
+whole 400-trial experiment on this machine.
+
+Runs ``trials.per_class`` trials of a few robot-test classes through the real command (a fresh
+run dir, real physics), with ``trials.jobs`` local workers, then reads the per-trial timings back:
+
+    .venv/bin/python benchmarks/bench_robot_trials.py --reasoner mln --classes mug,book,ball \
+        --per-class 2 --jobs 2
+
+The estimate for 400 trials is ``setup + 400 * mean_trial / jobs`` where ``setup`` is one
+knowledge-base fit, scene build and renderer warm-up per class (16 classes, shared by the
+workers).  Other work sharing the cores makes both numbers pessimistic; say so when quoting.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--reasoner", default="mln")
+    ap.add_argument("--classes", default="mug,book,ball")
+    ap.add_argument("--per-class", type=int, default=2)
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--compare", default="[l1_logistic,l1_logistic:categorical]")
+    ap.add_argument("--out", type=Path, default=None, help="write the figures as JSON here")
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        run = Path(tmp) / "run"
+        cmd = [
+            sys.executable,
+            "-m",
+            "graspaff",
+            "task=robot_trials",
+            f"+reasoner={args.reasoner}",
+            f"trials.classes=[{args.classes}]",
+            f"trials.per_class={args.per_class}",
+            f"trials.jobs={args.jobs}",
+            f"trials.compare={args.compare}",
+            f"hydra.run.dir={run}",
+        ]
+        t0 = time.perf_counter()
+        subprocess.run(cmd, check=True, cwd=tmp)
+        wall = time.perf_counter() - t0
+        doc = json.loads((run / "robot_trials.json").read_text())
+    trials = doc["trials"]
+    totals = np.array([t["timings_s"]["total"] for t in trials])
+    # a unit's first trial carries the renderer warm-up; its setup the KB fits and scene
+    first = {t["class"]: t for t in trials if t["unit_setup_s"] > 0}
+    setup = [t["unit_setup_s"] + t["timings_s"].get("observe", 0.0) for t in first.values()]
+    steady = [t["timings_s"]["total"] for t in trials if t["unit_setup_s"] == 0 or len(trials) == 1]
+    per_trial = float(np.mean(steady)) if steady else float(np.mean(totals))
+    per_class_setup = float(np.mean(setup)) if setup else 0.0
+    jobs = max(1, min(args.jobs, len(first) or 1))
+    estimate = (16 * per_class_setup + 400 * per_trial) / max(args.jobs, 1)
+    stages: dict[str, float] = {}
+    for t in trials:
+        for k, v in t["timings_s"].items():
+            stages[k] = stages.get(k, 0.0) + v / len(trials)
+    figures = {
+        "reasoner": args.reasoner,
+        "classes": args.classes.split(","),
+        "trials": len(trials),
+        "jobs": jobs,
+        "wall_s": round(wall, 1),
+        "mean_trial_s": round(per_trial, 2),
+        "median_trial_s": round(float(np.median(totals)), 2),
+        "setup_per_class_s": round(per_class_setup, 1),
+        "mean_stage_s": {k: round(v, 3) for k, v in stages.items()},
+        "estimate_400_trials_min": round(estimate / 60, 1),
+    }
+    print(json.dumps(figures, indent=1))
+    if args.out is not None:
+        args.out.write_text(json.dumps(figures, indent=1))
+
+
+if __name__ == "__main__":
+    main()

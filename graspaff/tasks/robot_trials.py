@@ -1,0 +1,225 @@
+"""``task=robot_trials``: the paper's robot experiment (Table II) in simulation.
+
+``graspaff task=robot_trials +reasoner=mln`` runs Algorithm 1 ``trials.per_class`` times (25)
+on each of the 16 robot-test classes (400 trials), set in the kitchen, dining room and office
+(:mod:`graspaff.trials.plan`), with a knowledge base that never saw the trial's class
+(:mod:`graspaff.trials.runner`).  It reports, per shape context, affordance detection %, the
+chosen region's d_h, grasp success % and their average beside the paper's numbers
+(:mod:`graspaff.trials.aggregate`), and writes into the run dir:
+
+* ``trials/<class>-<scene>-<k>.json`` (and ``.png``, the scene figure) per trial, atomically;
+  a re-run with the same ``hydra.run.dir`` (or ``trials.dir``) skips the valid ones and runs
+  again the missing, corrupt or stale ones;
+* ``robot_trials.json`` (``per_shape``, ``overall``, ``trials``, ...), ``robot_trials.csv``
+  (one row per trial), ``robot_trials_table.csv`` and ``.md`` (the per-shape table);
+* ``fig5_weights.png`` (GA_r averaged per shape context) and ``table2.png`` (the results).
+
+Trials run in ``trials.jobs`` local processes (joblib), one object class per task; at cluster
+scale, shards (``trials.shard=i trials.num_shards=n``) run as a Hydra multirun through the
+submitit launcher and :class:`graspaff.sweep.CombineResults` merges them.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from omegaconf import DictConfig, OmegaConf
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+from graspaff.catalogue import load_catalogue
+from graspaff.data import write_atomic
+from graspaff.figures import fig5_weights, table2_figure
+from graspaff.metrics import SHAPE_CONTEXT
+from graspaff.registry import RunContext
+from graspaff.trials.aggregate import (
+    PAPER_AVG,
+    PAPER_DETECTION,
+    aggregate,
+    compare_rich,
+    compare_summary,
+    table_csv,
+    to_markdown,
+    to_rich,
+    trials_csv,
+)
+from graspaff.trials.plan import TrialSpec, plan_trials, shard
+from graspaff.trials.runner import Unit, run_unit, uses_embedded
+from graspaff.trials.store import TrialStore, fingerprint
+
+RESULT_NAME = "robot_trials.json"
+
+
+@dataclass
+class RobotTrialsConfig:
+    """``task=robot_trials``; the experiment's own settings are under ``trials.``."""
+
+    top: int = 3  # GA_r labels drawn per scene figure
+
+
+def _units(
+    cfg: DictConfig, todo: Sequence[TrialSpec], trials_dir: Path, out: Path, fp: str
+) -> list[Unit]:
+    plain = OmegaConf.to_container(cfg, resolve=True)
+    assert isinstance(plain, dict)
+    by_class: dict[str, list[TrialSpec]] = {}
+    for spec in todo:
+        by_class.setdefault(spec.object_class, []).append(spec)
+    return [
+        Unit({str(k): v for k, v in plain.items()}, name, specs, str(trials_dir), str(out), fp)
+        for name, specs in by_class.items()
+    ]
+
+
+def _run_parallel(units: Sequence[Unit], jobs: int) -> Iterator[list[dict[str, Any]]]:
+    from joblib import Parallel, delayed, parallel_config
+
+    with parallel_config(backend="loky", inner_max_num_threads=1):
+        parallel = Parallel(n_jobs=jobs, return_as="generator_unordered")
+        yield from parallel(delayed(run_unit)(u) for u in units)
+
+
+def kb_note(cfg: DictConfig) -> str:
+    if uses_embedded(cfg):
+        return "embedded catalogue: one KB per class, fitted on worlds of every other class"
+    return (
+        "authors' data: it has no class identity, so the KB learns from all of it "
+        "(no class held out)"
+    )
+
+
+def summary_doc(
+    cfg: DictConfig, records: Sequence[dict[str, Any]], complete: bool, extra: dict[str, Any]
+) -> dict[str, Any]:
+    table = aggregate(records)
+    compare = {str(name): compare_summary(records, str(name)) for name in cfg.trials.compare}
+    return {
+        "per_shape": table["per_shape"],
+        "overall": table["overall"],
+        "per_class": table["per_class"],
+        "failures": table["failures"],
+        "compare": compare,
+        "paper": {"detection": dict(PAPER_DETECTION), "avg": dict(PAPER_AVG)},
+        "shape_context_of": dict(SHAPE_CONTEXT),
+        "reasoner": str(cfg.reasoner.name),
+        "features": str(cfg.features.name),
+        "kb": kb_note(cfg),
+        "shard": int(cfg.trials.shard),
+        "num_shards": int(cfg.trials.num_shards),
+        "complete": complete,
+        **extra,
+        "trials": list(records),
+    }
+
+
+class RobotTrialsTask:
+    def __init__(self, config: RobotTrialsConfig) -> None:
+        self.config = config
+
+    def __call__(self, cfg: DictConfig, ctx: RunContext) -> dict[str, Any]:
+        t = cfg.trials
+        t_start = time.perf_counter()
+        specs = shard(
+            plan_trials(
+                load_catalogue(),
+                int(t.per_class),
+                classes=list(t.classes),
+                scenes=list(t.scenes),
+                seed=int(cfg.seed),
+            ),
+            int(t.shard),
+            int(t.num_shards),
+        )
+        trials_dir = Path(t.dir).expanduser() if t.dir else ctx.output_dir / "trials"
+        fp = fingerprint(cfg, [str(c) for c in t.compare])
+        store = TrialStore(trials_dir, fp)
+        scan = store.scan(specs)
+        console = ctx.console
+        if console is not None:
+            console.print(
+                f"[bold]robot trials[/]: {len(specs)} trials ({len(scan.done)} already done) with "
+                f"KB {cfg.reasoner.name} on features {cfg.features.name}; {kb_note(cfg)}"
+            )
+            for trial_id, why in scan.invalid.items():
+                console.print(
+                    f"[yellow]trial file {trial_id}.json is invalid ({why}): running it again[/]"
+                )
+        todo = [s for s in specs if s.id not in scan.done]
+        units = _units(cfg, todo, trials_dir, ctx.output_dir, fp)
+        fresh: dict[str, dict[str, Any]] = {}
+        extra: dict[str, Any] = {
+            "trials_dir": str(trials_dir),
+            "fingerprint": fp,
+            "invalid_on_resume": scan.invalid,
+        }
+        jobs = max(1, min(int(t.jobs), len(units)))
+        try:
+            with Progress(
+                TextColumn("{task.description}"),
+                BarColumn(),
+                MofNCompleteColumn(),
+                TimeElapsedColumn(),
+                console=console,
+                transient=True,
+                disable=console is None,
+            ) as progress:
+                bar = progress.add_task("trials", total=len(specs), completed=len(scan.done))
+
+                def done(record: dict[str, Any]) -> None:
+                    fresh[record["id"]] = record
+                    progress.update(bar, advance=1, description=f"trials ({record['id']})")
+
+                if jobs == 1:
+                    for unit in units:
+                        run_unit(unit, ctx.registries, done)
+                else:
+                    for records in _run_parallel(units, jobs):
+                        for record in records:
+                            done(record)
+        except KeyboardInterrupt:
+            partial = [r for s in specs if (r := scan.done.get(s.id) or fresh.get(s.id))]
+            self.write(cfg, ctx, partial, False, extra)
+            if console is not None:
+                console.print(f"[red]interrupted[/]: {len(partial)} trials on disk in {trials_dir}")
+            raise
+        records = [scan.done.get(s.id) or fresh[s.id] for s in specs]
+        extra["wall_s"] = time.perf_counter() - t_start
+        extra["jobs"] = jobs
+        doc = self.write(cfg, ctx, records, True, extra)
+        if console is not None:
+            console.print(
+                to_rich(
+                    doc, f"Table II (simulated), KB {doc['reasoner']}, features {doc['features']}"
+                )
+            )
+            if (cmp := compare_rich(doc)) is not None:
+                console.print(cmp)
+            if doc["failures"]:
+                console.print("failures: " + json.dumps(doc["failures"]))
+            console.print(
+                f"{len(records)} trials in {extra['wall_s']:.0f} s; written to {ctx.output_dir}"
+            )
+        return doc
+
+    def write(
+        self,
+        cfg: DictConfig,
+        ctx: RunContext,
+        records: Sequence[dict[str, Any]],
+        complete: bool,
+        extra: dict[str, Any],
+    ) -> dict[str, Any]:
+        doc = summary_doc(cfg, records, complete, extra)
+        out = ctx.output_dir
+        write_atomic(out / RESULT_NAME, json.dumps(doc, indent=1, default=float))
+        write_atomic(out / "robot_trials.csv", trials_csv(records))
+        write_atomic(out / "robot_trials_table.csv", table_csv(doc))
+        write_atomic(out / "robot_trials_table.md", to_markdown(doc))
+        if records:
+            fig5_weights(records, out / "fig5_weights.png")
+            table2_figure({doc["reasoner"] + "/" + doc["features"]: doc}, out / "table2.png")
+        return doc

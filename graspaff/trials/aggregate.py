@@ -1,0 +1,242 @@
+"""Table II from trial records: per shape context, detection %, mean d_h, grasp success %, and
+their average, beside the paper's numbers.
+
+Per record: ``detection`` (bool), ``d_h`` (float in [0, 1]; a trial that chose no region
+counts 1.0), ``grasp`` (bool; None where the run did not execute, e.g. ``sim.send=dry_run``).
+Per shape context: ``detection = 100 * mean(detection)``, ``d_h = mean(d_h)``,
+``grasp = 100 * mean(grasp)`` over the records that executed, and
+``avg = mean(detection, grasp, 100 * (1 - d_h))`` over those of the three that exist.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+from rich.table import Table
+
+from graspaff.metrics import SHAPE_CONTEXTS
+
+#: Ardón et al. 2019, Table II: affordance detection % and the on-robot average % per context.
+PAPER_DETECTION: Mapping[str, float] = {
+    "cubic": 88.5,
+    "cylindrical": 87.4,
+    "irregular": 88.6,
+    "spherical": 90.5,
+}
+PAPER_AVG: Mapping[str, float] = {
+    "cubic": 95.2,
+    "cylindrical": 91.6,
+    "irregular": 82.6,
+    "spherical": 95.8,
+}
+CSV_COLUMNS = (
+    "id",
+    "class",
+    "shape_context",
+    "scene",
+    "seed",
+    "affordance",
+    "region",
+    "detection",
+    "d_h",
+    "grasp",
+    "stage",
+    "reason",
+    "total_s",
+)
+
+
+def _mean(values: Sequence[float]) -> float | None:
+    return float(np.mean(values)) if values else None
+
+
+def summarise(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """``{"detection", "d_h", "grasp", "avg", "n", "n_grasp"}`` of ``records`` (None where no
+    record has the value)."""
+    det = _mean([100.0 * bool(r["detection"]) for r in records])
+    dh = _mean([float(r["d_h"]) for r in records if r.get("d_h") is not None])
+    grasps = [100.0 * bool(r["grasp"]) for r in records if r.get("grasp") is not None]
+    grasp = _mean(grasps)
+    parts = [v for v in (det, grasp, None if dh is None else 100.0 * (1.0 - dh)) if v is not None]
+    return {
+        "detection": det,
+        "d_h": dh,
+        "grasp": grasp,
+        "avg": _mean(parts),
+        "n": len(records),
+        "n_grasp": len(grasps),
+    }
+
+
+def aggregate(records: Iterable[Mapping[str, Any]]) -> dict[str, Any]:
+    """``{"per_shape": {context: summary}, "overall": summary, "per_class": {...},
+    "failures": {stage: {reason: count}}}``; contexts with no trial are left out."""
+    records = list(records)
+    per_shape = {}
+    for ctx in SHAPE_CONTEXTS:
+        mine = [r for r in records if r["shape_context"] == ctx]
+        if mine:
+            per_shape[ctx] = summarise(mine)
+    per_class = {
+        name: summarise([r for r in records if r["class"] == name])
+        for name in sorted({str(r["class"]) for r in records})
+    }
+    failures: dict[str, dict[str, int]] = {}
+    for r in records:
+        f = r.get("failure")
+        if f:
+            by = failures.setdefault(str(f.get("stage", "?")), {})
+            by[str(f.get("reason", "?"))] = by.get(str(f.get("reason", "?")), 0) + 1
+    return {
+        "per_shape": per_shape,
+        "overall": summarise(records),
+        "per_class": per_class,
+        "failures": failures,
+    }
+
+
+def compare_summary(records: Sequence[Mapping[str, Any]], name: str) -> dict[str, Any]:
+    """Detection % and mean d_h per shape context of the comparison KB ``name`` (scored on
+    the same perceived labels and regions; no grasp is executed for it)."""
+    out: dict[str, Any] = {}
+    for ctx in (*SHAPE_CONTEXTS, "overall"):
+        mine = [
+            r["compare"][name]
+            for r in records
+            if name in r.get("compare", {}) and (ctx == "overall" or r["shape_context"] == ctx)
+        ]
+        if mine:
+            out[ctx] = {
+                "detection": _mean([100.0 * bool(c["detection"]) for c in mine]),
+                "d_h": _mean([float(c["d_h"]) for c in mine if c.get("d_h") is not None]),
+                "n": len(mine),
+            }
+    return out
+
+
+def _pct(v: float | None) -> str:
+    return "—" if v is None else f"{v:.1f}"
+
+
+def _dh(v: float | None) -> str:
+    return "—" if v is None else f"{v:.3f}"
+
+
+def rows(table: Mapping[str, Any]) -> list[tuple[str, dict[str, Any]]]:
+    """(context, summary) rows: the shape contexts present, then ``overall``."""
+    return [*table["per_shape"].items(), ("overall", table["overall"])]
+
+
+def to_rich(table: Mapping[str, Any], title: str = "Table II (simulated)") -> Table:
+    """Per shape context: ours beside the paper's numbers (ours / paper)."""
+    out = Table(title=title)
+    for col in ("context", "n", "detect. %", "(paper)", "d_h", "grasp %", "avg %", "(paper)"):
+        out.add_column(col, justify="left" if col == "context" else "right")
+    for ctx, s in rows(table):
+        out.add_row(
+            ctx,
+            str(s["n"]),
+            _pct(s["detection"]),
+            _pct(PAPER_DETECTION.get(ctx)),
+            _dh(s["d_h"]),
+            _pct(s["grasp"]),
+            _pct(s["avg"]),
+            _pct(PAPER_AVG.get(ctx)),
+        )
+    return out
+
+
+def compare_rich(table: Mapping[str, Any]) -> Table | None:
+    """Detection % / d_h per shape context of the run's KB and of each comparison KB, all on
+    the same perceived labels and regions (None without comparisons)."""
+    compare = table.get("compare") or {}
+    if not compare:
+        return None
+    out = Table(title="same labels, other KBs: detection % / d_h")
+    out.add_column("context")
+    out.add_column(str(table.get("reasoner", "run")), justify="right")
+    for name in compare:
+        out.add_column(name, justify="right")
+    for ctx, s in rows(table):
+        cells = [f"{_pct(s['detection'])} / {_dh(s['d_h'])}"]
+        for name in compare:
+            c = compare[name].get(ctx, {})
+            cells.append(f"{_pct(c.get('detection'))} / {_dh(c.get('d_h'))}")
+        out.add_row(ctx, *cells)
+    return out
+
+
+def to_markdown(table: Mapping[str, Any]) -> str:
+    lines = [
+        "| shape context | n | detection % | paper detection % | d_h | grasp % | avg % "
+        "| paper avg % |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for ctx, s in rows(table):
+        lines.append(
+            f"| {ctx} | {s['n']} | {_pct(s['detection'])} | {_pct(PAPER_DETECTION.get(ctx))} | "
+            f"{_dh(s['d_h'])} | {_pct(s['grasp'])} | {_pct(s['avg'])} | "
+            f"{_pct(PAPER_AVG.get(ctx))} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def trials_csv(records: Sequence[Mapping[str, Any]]) -> str:
+    """One row per trial (:data:`CSV_COLUMNS`)."""
+
+    def cell(v: Any) -> str:
+        if v is None:
+            return ""
+        if isinstance(v, float):
+            return f"{v:.4f}"
+        text = str(v)
+        return f'"{text}"' if "," in text else text
+
+    lines = [",".join(CSV_COLUMNS)]
+    for r in records:
+        sel = r.get("selected") or {}
+        fail = r.get("failure") or {}
+        values = [
+            r["id"],
+            r["class"],
+            r["shape_context"],
+            r["scene"],
+            r["seed"],
+            sel.get("affordance"),
+            sel.get("region"),
+            bool(r["detection"]),
+            r["d_h"],
+            r["grasp"],
+            fail.get("stage"),
+            fail.get("reason") or (r.get("result") or {}).get("reason"),
+            (r.get("timings_s") or {}).get("total"),
+        ]
+        lines.append(",".join(cell(v) for v in values))
+    return "\n".join(lines) + "\n"
+
+
+def table_csv(table: Mapping[str, Any]) -> str:
+    """The per-shape table as CSV, with the paper's numbers."""
+    lines = ["shape_context,n,detection,paper_detection,d_h,grasp,avg,paper_avg"]
+
+    def f(v: float | None, digits: int = 2) -> str:
+        return "" if v is None else f"{v:.{digits}f}"
+
+    for ctx, s in rows(table):
+        lines.append(
+            ",".join(
+                [
+                    ctx,
+                    str(s["n"]),
+                    f(s["detection"]),
+                    f(PAPER_DETECTION.get(ctx)),
+                    f(s["d_h"], 4),
+                    f(s["grasp"]),
+                    f(s["avg"]),
+                    f(PAPER_AVG.get(ctx)),
+                ]
+            )
+        )
+    return "\n".join(lines) + "\n"

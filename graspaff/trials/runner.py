@@ -1,0 +1,402 @@
+"""Running a robot experiment's trials: one *unit* is one object class's trials, run by one
+process that fits the class's held-out knowledge bases once, builds its scenes once, and runs
+Algorithm 1 per trial, writing each trial's record as soon as it is done.
+
+Knowledge bases.  On the embedded catalogue, a class's KB is fitted on ``dataset.n_worlds``
+worlds generated (seed ``dataset.seed``) from every *other* catalogue class, so it has never
+seen the class it is tested on.  The authors' dataset (``dataset.path`` or an imported one) has
+no class identity; the KB is then fitted on all of it and the run says so.
+
+Success.  A trial's grasp succeeds when ``sendToRobot`` lifted and held the object
+(``ExecutionResult.success``, judged by the simulator with its own region check turned off),
+the pads held the *chosen* region (``contact_region``) and the chosen region's d_h < 0.2.
+"""
+
+from __future__ import annotations
+
+import time
+import traceback
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from omegaconf import DictConfig, OmegaConf, open_dict
+
+from graspaff.catalogue import load_catalogue
+from graspaff.data import data_home, resolve_worlds
+from graspaff.figures import scene_figure
+from graspaff.hookspecs import SemanticRelation
+from graspaff.metrics import MISSING, bbox_diagonal, mesh_region_points, normalised_hausdorff
+from graspaff.pipeline import Outcome, Stages, build_stages, run_algorithm1
+from graspaff.registry import ConfigError, Registries
+from graspaff.trials.plan import TrialSpec, shape_context
+from graspaff.trials.store import RECORD_VERSION, TrialStore
+from graspaff.types import GraspAffordance, Labels, Regions
+
+#: d_h below which the chosen region counts as the region the gripper closed on.
+DH_SUCCESS = 0.2
+
+
+def uses_embedded(cfg: DictConfig) -> bool:
+    """Whether the run learns from the embedded catalogue (as :func:`resolve_worlds` decides)."""
+    d = cfg.dataset
+    if d.path:
+        return False
+    if d.name == "embedded":
+        return True
+    return d.name == "auto" and not (data_home() / "datasets" / "ardon2019" / "data.txt").exists()
+
+
+def features_of(name: str) -> list[str]:
+    """The attributes of feature set ``name`` (``conf/features/NAME.yaml``), or an explicit
+    ``attr+attr`` list."""
+    from graspaff.cli import config_dir
+
+    path = config_dir() / "features" / f"{name}.yaml"
+    if path.exists():
+        data = yaml.safe_load(path.read_text())
+        return [str(a) for a in data["attributes"]]
+    if "+" in name or name in ("shape", "material", "texture", "category", "location"):
+        return name.split("+")
+    raise ConfigError(f"trials.compare: unknown feature set {name!r} (conf/features/{name}.yaml)")
+
+
+def parse_compare(spec: str, default_features: Sequence[str]) -> tuple[str, list[str]]:
+    """``REASONER[:FEATURES]`` → (reasoner name, attributes)."""
+    name, _, feats = spec.partition(":")
+    return name, features_of(feats) if feats else list(default_features)
+
+
+def fit_held_out(
+    cfg: DictConfig,
+    registries: Registries,
+    reasoner: Any,
+    attributes: Sequence[str],
+    held_out: str,
+) -> tuple[SemanticRelation, dict[str, Any]]:
+    """``reasoner`` fitted without ``held_out`` (embedded data) or on the authors' data."""
+    d = cfg.dataset
+    if uses_embedded(cfg):
+        catalogue = load_catalogue()
+        others = [c for c in catalogue if c != held_out]
+        worlds = catalogue.generate_worlds(
+            int(d.n_worlds),
+            np.random.default_rng(int(d.seed)),
+            noise=float(d.noise),
+            classes=others,
+        )
+        info: dict[str, Any] = {
+            "source": f"embedded catalogue without {held_out}, seed {d.seed}",
+            "held_out": held_out,
+        }
+    else:
+        worlds, source = resolve_worlds(
+            d.name, d.path, n_worlds=d.n_worlds, seed=d.seed, noise=d.noise
+        )
+        info = {
+            "source": f"{source} (authors' data: no class identity, so no class is held out)",
+            "held_out": None,
+        }
+    kb: SemanticRelation = registries["reasoner"].build(reasoner)
+    kb.fit(worlds, list(attributes), np.random.default_rng(int(cfg.seed)))
+    info["n_worlds"] = len(worlds)
+    return kb, info
+
+
+def trial_stages(cfg: DictConfig, registries: Registries, output_dir: Path) -> Stages:
+    """The run's stages, with the simulator's own region check off (a trial judges the region
+    it chose itself; the scene's default region is not the chosen one)."""
+    cfg = cfg.copy()
+    sim = cfg.sim
+    impl = registries["send"].get(str(sim.get("send", "sapien")))
+    if "require_region" in {f.name for f in fields(impl.config)}:
+        with open_dict(cfg):
+            cfg.sim.require_region = False
+    return build_stages(cfg, registries, output_dir)
+
+
+@dataclass
+class Truth:
+    """What a trial is judged against, taken when the object was observed."""
+
+    values: dict[str, str]
+    location: str
+    affordances: list[str]
+    vertices: np.ndarray
+    faces: np.ndarray
+    face_regions: np.ndarray
+    pose: np.ndarray
+    size: float
+
+
+def judge_truth(env: Any, object_class: str) -> Truth:
+    t = env.truth()
+    cls = load_catalogue()[object_class]
+    location = str(t["location"])
+    vertices = np.asarray(t["mesh_vertices"], dtype=float)
+    return Truth(
+        values={a: str(t[a]) for a in ("shape", "material", "texture", "category", "location")},
+        location=location,
+        affordances=[a.name for a in cls.affordances_at(location)],
+        vertices=vertices,
+        faces=np.asarray(t["mesh_faces"]),
+        face_regions=np.asarray(t["face_regions"]),
+        pose=np.asarray(t["object_pose"], dtype=float),
+        size=bbox_diagonal(vertices),
+    )
+
+
+class RegionScorer:
+    """d_h of each predicted region against the visible part of the true one (cached)."""
+
+    def __init__(self, regions: Regions | None, truth: Truth, camera: np.ndarray, seed: int):
+        self.regions, self.truth, self.camera, self.seed = regions, truth, camera, seed
+        self.cache: dict[int, float] = {}
+
+    def __call__(self, region: int | None) -> float:
+        if region is None or self.regions is None or region not in self.regions.regions:
+            return MISSING
+        if region not in self.cache:
+            t = self.truth
+            gt = mesh_region_points(
+                t.vertices,
+                t.faces,
+                t.face_regions,
+                region,
+                t.pose,
+                rng=np.random.default_rng([self.seed, region]),
+                view_from=self.camera,
+            )
+            pred = np.asarray(self.regions.regions[region].points, dtype=float)
+            self.cache[region] = normalised_hausdorff(pred, gt, t.size)
+        return self.cache[region]
+
+
+def predicted_affordance(outcome_sel: Any, ga_r: GraspAffordance | None) -> str | None:
+    if outcome_sel is not None:
+        return str(outcome_sel.affordance)
+    if ga_r is not None and len(ga_r.affordances):
+        return str(ga_r.affordances[int(np.argmax(ga_r.p_affordance))])
+    return None
+
+
+def _result_dict(outcome: Outcome) -> dict[str, Any] | None:
+    if outcome.result is None:
+        return None
+    r = outcome.result
+    extra = {k: v for k, v in r.extra.items() if k in ("detail", "dry_run", "max_lift_m", "steps")}
+    return {
+        "success": bool(r.success),
+        "reason": r.reason,
+        "lift_height_m": float(r.lift_height_m),
+        "contact_region": r.contact_region,
+        "n_contacts": len(r.contact_points),
+        **extra,
+    }
+
+
+def judge(
+    spec: TrialSpec,
+    outcome: Outcome,
+    truth: Truth,
+    score: RegionScorer,
+    compare: Mapping[str, SemanticRelation],
+    stages: Stages,
+    affordance: str | None,
+) -> dict[str, Any]:
+    """The trial's record fields that judge ``outcome`` (see the module docstring)."""
+    sel = outcome.selection
+    aff = predicted_affordance(sel, outcome.ga_r)
+    detection = aff is not None and aff in truth.affordances
+    d_h = score(sel.region if sel is not None else None)
+    grasp: bool | None
+    failure: dict[str, Any] | None = None
+    if outcome.failure is not None:
+        f = outcome.failure
+        failure = {"stage": f.stage, "reason": f.reason, "detail": f.detail}
+    result = outcome.result
+    if result is None:
+        grasp = False
+    elif result.extra.get("dry_run"):
+        grasp = None  # planned only: nothing was lifted
+    else:
+        held = result.success and sel is not None and result.contact_region == sel.region
+        grasp = bool(held and d_h < DH_SUCCESS)
+        if not grasp:
+            if not result.success:
+                reason, detail = result.reason, str(result.extra.get("detail", ""))
+            elif not held:
+                reason = "wrong_region"
+                detail = f"held region {result.contact_region}, chose {sel.region if sel else None}"
+            else:
+                reason, detail = "region_off", f"d_h {d_h:.3f} >= {DH_SUCCESS}"
+            failure = {"stage": "sendToRobot", "reason": reason, "detail": detail}
+    cmp: dict[str, Any] = {}
+    labels: Labels | None = outcome.labels
+    for name, kb in compare.items():
+        if labels is None:
+            cmp[name] = {"affordance": None, "region": None, "detection": False, "d_h": MISSING}
+            continue
+        ga = kb.predict(labels)
+        chosen = (
+            stages.select(ga, outcome.regions.labels, affordance)
+            if outcome.regions is not None
+            else None
+        )
+        sel2 = chosen if chosen is not None and not hasattr(chosen, "stage") else None
+        a2 = predicted_affordance(sel2, ga)
+        cmp[name] = {
+            "affordance": a2,
+            "region": sel2.region if sel2 is not None else None,
+            "detection": a2 is not None and a2 in truth.affordances,
+            "d_h": score(sel2.region if sel2 is not None else None),
+        }
+    return {
+        "truth_affordances": truth.affordances,
+        "predicted_affordance": aff,
+        "detection": bool(detection),
+        "d_h": float(d_h),
+        "region_d_h": {str(k): v for k, v in sorted(score.cache.items())},
+        "grasp": grasp,
+        "failure": failure,
+        "compare": cmp,
+    }
+
+
+def run_trial(
+    spec: TrialSpec,
+    scene: Any,
+    stages: Stages,
+    kb: SemanticRelation,
+    compare: Mapping[str, SemanticRelation],
+    cfg: DictConfig,
+    figure_dir: Path | None,
+) -> dict[str, Any]:
+    """One trial's record; an exception anywhere is recorded as the trial's failure."""
+    t0 = time.perf_counter()
+    cls = load_catalogue()[spec.object_class]
+    record: dict[str, Any] = {
+        "id": spec.id,
+        "class": spec.object_class,
+        "shape": cls.shape,
+        "shape_context": shape_context(cls.shape),
+        "scene": spec.scene,
+        "index": spec.index,
+        "seed": spec.seed,
+        "version": RECORD_VERSION,
+    }
+    try:
+        env = scene.initialize(spec.seed, spec.object_class)
+        truth = judge_truth(env, spec.object_class)
+        t_scene = time.perf_counter() - t0
+        outcome = run_algorithm1(env, stages, kb, cfg.affordance)
+        camera = outcome.frame.extrinsics[:3, 3] if outcome.frame is not None else None
+        score = RegionScorer(outcome.regions, truth, np.asarray(camera), spec.seed)
+        judged = judge(spec, outcome, truth, score, compare, stages, cfg.affordance)
+        plain = outcome.as_dict()
+        record.update(
+            location=truth.location,
+            instance={k: truth.values[k] for k in ("material", "texture")},
+            labels={a: e["value"] for a, e in plain["labels"].items()},
+            label_scores={a: e["scores"][e["value"]] for a, e in plain["labels"].items()},
+            regions=plain["regions"],
+            ga_r=plain["ga_r"],
+            selected=plain["selected"],
+            pose=plain["pose"],
+            result=_result_dict(outcome),
+            **judged,
+        )
+        if figure_dir is not None and outcome.frame is not None:
+            scene_figure(
+                outcome.frame,
+                figure_dir / f"{spec.id}.png",
+                outcome.regions,
+                outcome.ga_r,
+                outcome.selection,
+                top=3,
+            )
+        timings = {"scene": t_scene, **outcome.timings_s}
+    except Exception as exc:  # a crash in one trial is that trial's failure
+        record.update(
+            detection=False,
+            d_h=MISSING,
+            grasp=False,
+            selected=None,
+            failure={
+                "stage": "exception",
+                "reason": type(exc).__name__,
+                "detail": f"{exc}\n{traceback.format_exc(limit=4)}",
+            },
+            compare={},
+        )
+        timings = {}
+    timings["total"] = time.perf_counter() - t0
+    record["timings_s"] = timings
+    return record
+
+
+@dataclass
+class Unit:
+    """The trials of one class that one process runs (plain data: it crosses processes)."""
+
+    cfg: dict[str, Any]
+    object_class: str
+    specs: list[TrialSpec]
+    trials_dir: str
+    output_dir: str
+    fingerprint: str
+
+
+def run_unit(
+    unit: Unit,
+    registries: Registries | None = None,
+    on_trial: Callable[[dict[str, Any]], None] | None = None,
+) -> list[dict[str, Any]]:
+    """Run ``unit``'s trials, writing each record into ``unit.trials_dir`` when done."""
+    if registries is None:
+        from graspaff.plugins import load_registries
+
+        registries = load_registries()
+    cfg = OmegaConf.create(unit.cfg)
+    assert isinstance(cfg, DictConfig)
+    t0 = time.perf_counter()
+    stages = trial_stages(cfg, registries, Path(unit.output_dir))
+    kb, info = fit_held_out(
+        cfg, registries, cfg.reasoner, cfg.features.attributes, unit.object_class
+    )
+    compare = {}
+    for spec in cfg.trials.compare:
+        name, attributes = parse_compare(str(spec), list(cfg.features.attributes))
+        compare[str(spec)], _ = fit_held_out(
+            cfg, registries, {"name": name}, attributes, unit.object_class
+        )
+    fit_s = time.perf_counter() - t0
+    store = TrialStore(Path(unit.trials_dir), unit.fingerprint)
+    figure_dir = Path(unit.trials_dir) if cfg.trials.figures else None
+    robot = registries["robot"].build(cfg.robot) if cfg.robot is not None else None
+    ik = registries["ik"].build(cfg.ik) if cfg.ik is not None else None
+    scenes: dict[str, Any] = {}
+    records: list[dict[str, Any]] = []
+    for spec in unit.specs:
+        if spec.scene not in scenes:
+            t1 = time.perf_counter()
+            scene = registries["scene"].build({"name": spec.scene})
+            scene.build(robot=robot, ik=ik)
+            scenes[spec.scene] = scene
+            fit_s += time.perf_counter() - t1
+        record = run_trial(spec, scenes[spec.scene], stages, kb, compare, cfg, figure_dir)
+        record["kb"] = {
+            "reasoner": str(cfg.reasoner.name),
+            "features": list(cfg.features.attributes),
+            **info,
+        }
+        record["unit_setup_s"] = fit_s if not records else 0.0
+        record["fingerprint"] = unit.fingerprint
+        store.write(record)
+        records.append(record)
+        if on_trial is not None:
+            on_trial(record)
+    return records

@@ -28,25 +28,25 @@ def run_task(cfg: DictConfig, registries: Registries, output_dir: Path, console:
     return result
 
 
-def main() -> None:
-    """Entry point of the ``graspaff`` console script."""
-    console = Console(stderr=False)
+def job(cfg: DictConfig) -> None:
+    """One Hydra job.  It builds its registries and console itself, so a launcher that ships
+    jobs to other processes (submitit) has nothing unpicklable to carry."""
+    console = Console()
     try:
-        registries = load_registries()
-        store_configs(registries)
+        run_task(cfg, load_registries(), Path(HydraConfig.get().runtime.output_dir), console)
     except GraspaffError as exc:
         console.print(f"[bold red]error:[/] {exc}")
         sys.exit(2)
 
-    @hydra.main(version_base="1.3", config_path=str(config_dir()), config_name="config")
-    def app(cfg: DictConfig) -> None:
-        try:
-            run_task(cfg, registries, Path(HydraConfig.get().runtime.output_dir), console)
-        except GraspaffError as exc:
-            console.print(f"[bold red]error:[/] {exc}")
-            sys.exit(2)
 
-    app()
+def main() -> None:
+    """Entry point of the ``graspaff`` console script."""
+    try:
+        store_configs(load_registries())
+    except GraspaffError as exc:
+        Console().print(f"[bold red]error:[/] {exc}")
+        sys.exit(2)
+    hydra.main(version_base="1.3", config_path=str(config_dir()), config_name="config")(job)()
 
 
 if __name__ == "__main__":

@@ -381,36 +381,6 @@ def test_a_tiny_real_run_in_the_simulator(tmp_path: Path) -> None:
     assert "Table II" in done.stdout
 
 
-# cli.py's Hydra app closes over a rich Console (cloudpickle cannot pickle its lock) and the
-# registries (their dynamically made scene-config dataclasses lose their defaults when pickled
-# by value), so submitit cannot ship it to a job.  Until cli.py makes both inside the app, the
-# test runs this equivalent entry point, which does.
-SUBMITIT_MAIN = """
-import sys
-from pathlib import Path
-
-import hydra
-from hydra.core.hydra_config import HydraConfig
-from rich.console import Console
-
-from graspaff.cli import config_dir, run_task
-from graspaff.config import store_configs
-from graspaff.plugins import load_registries
-
-store_configs(load_registries())
-
-
-@hydra.main(version_base="1.3", config_path=str(config_dir()), config_name="config")
-def app(cfg):
-    out = Path(HydraConfig.get().runtime.output_dir)
-    run_task(cfg, load_registries(), out, Console())
-
-
-sys.argv[0] = "graspaff"
-app()
-"""
-
-
 @pytest.mark.slow
 @pytest.mark.sim
 @pytest.mark.skipif(not HAS_SIM, reason="no simulator")
@@ -422,8 +392,8 @@ def test_shards_run_through_the_submitit_local_launcher(tmp_path: Path) -> None:
     sweep = tmp_path / "sweep"
     args = [
         sys.executable,
-        "-c",
-        SUBMITIT_MAIN,
+        "-m",
+        "graspaff",
         "-m",
         "task=robot_trials",
         "hydra/launcher=submitit_local",

@@ -115,7 +115,13 @@ def test_scored_query_values_are_soft_evidence(tmp_path) -> None:
     for bad in ("cube:x", "cube:-1", "cube:0,sphere:0", ":0.5"):
         with pytest.raises(GraspaffError):
             parse_scores("shape", bad)
-    base = ["task=query", "+reasoner=mln", "features=visual", *SMALL]
+    base = [
+        "task=query",
+        "+reasoner=mln",
+        "reasoner.soft_evidence=jeffrey",
+        "features=visual",
+        *SMALL,
+    ]
     answers: dict[str, dict] = {}
     for shape in ("cylinder", "cube", "'cylinder:0.5,cube:0.5'"):
         cfg = compose_cfg(*base, f"query.shape={shape}")

@@ -42,7 +42,11 @@ no formula).
 
 Scored labels (a perception stage's distributions) are soft evidence, ``soft_evidence``:
 
-- ``jeffrey`` (default): Jeffrey's rule.  The scores are the posterior of each attribute given
+- ``virtual`` (default) and ``jeffrey`` are described below; ``virtual`` is one exact engine
+  query (0.08 s for scores over every value of all five attributes), while ``jeffrey``
+  tabulates the product of the scores' supports (about 60 s for the same dense scores, fast
+  when one or two attributes are scored).
+- ``jeffrey``: Jeffrey's rule.  The scores are the posterior of each attribute given
   the image; P(a, r | image) = Σ_v Q(v) P(a, r | v, rest) where Q is the KB's own distribution of
   the scored attributes' values given the rest of the evidence, rescaled (iterative proportional
   fitting) until each scored attribute's marginal equals its scores.  With one scored attribute
@@ -121,7 +125,7 @@ class MLNConfig:
     sigma_grid: list[float] = field(default_factory=list)
     cv_folds: int = 4
     cv_metric: str = "auc"  # auc (mean one-vs-rest affordance AUC) | loglik (mean log P(a | x))
-    soft_evidence: str = "jeffrey"  # jeffrey | virtual | best: how scored labels enter
+    soft_evidence: str = "virtual"  # virtual | jeffrey | best: how scored labels enter
     method: str = "bpll"  # bpll | pll
     maxiter: int = 500
     affordance_pairs: list[list[str]] = field(default_factory=lambda: [["category", "location"]])

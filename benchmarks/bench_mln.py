@@ -8,6 +8,7 @@ one exact query on inference_data.txt with its answers dropped, and 1,000 querie
 
 from __future__ import annotations
 
+import functools
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -40,7 +41,7 @@ def main() -> None:
     templates = MLN.from_file([DATA / "predicate.txt", DATA / "formula.txt"])
     worlds = read_databases(DATA / "data.txt", templates)
     for method in ("bpll", "pll"):
-        seconds = best_of(lambda method=method: learn(templates, worlds, method=method), 2)
+        seconds = best_of(functools.partial(learn, templates, worlds, method=method), 2)
         report(f"learn {method}, 703 worlds, 25,350 formulas", seconds, 10.0)
 
     learnt = MLN.from_file(DATA / "learnt_mln.mln")

@@ -23,7 +23,6 @@ from __future__ import annotations
 import hashlib
 import os
 import re
-import tempfile
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cache
@@ -32,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from graspaff.data import write_atomic
 from graspaff.types import FloatArray
 
 PREP_VERSION = "3"
@@ -53,31 +53,6 @@ def cache_dir() -> Path:
     path = root / "urdf"
     path.mkdir(parents=True, exist_ok=True)
     return path
-
-
-def atomic_write_text(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file in the same folder + os.replace."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 @dataclass(frozen=True)
@@ -366,7 +341,7 @@ def prepare_urdf(spec: RobotSpec, visuals: bool = True) -> Path:
     ).hexdigest()[:16]
     path = cache_dir() / f"{spec.name}{'' if visuals else '-collision'}-{key}.urdf"
     if not path.is_file():
-        atomic_write_text(path, prepare_urdf_text(source, share, spec.drop_links, visuals))
+        write_atomic(path, prepare_urdf_text(source, share, spec.drop_links, visuals))
     return path
 
 

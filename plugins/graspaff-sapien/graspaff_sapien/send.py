@@ -25,8 +25,9 @@ from typing import Any
 
 import numpy as np
 
+from graspaff.data import write_atomic
 from graspaff.types import ExecutionResult, FloatArray, GripperPose
-from graspaff_sapien.robots import atomic_write_text, set_drive_targets
+from graspaff_sapien.robots import set_drive_targets
 
 ARM_CHECK_LINKS = {
     "pr2": ("r_elbow_flex_link", "r_forearm_link", "r_wrist_flex_link", "r_gripper_palm_link"),
@@ -560,7 +561,7 @@ class DryRunSend:
         out = Path(cfg.output)
         if not out.is_absolute():
             out = Path(cfg.output_dir) / out
-        atomic_write_text(out, json.dumps(doc, indent=1))
+        write_atomic(out, json.dumps(doc, indent=1))
         return ExecutionResult(
             True,
             "ok",

@@ -19,10 +19,10 @@ from typing import Any
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
+from graspaff.data import write_atomic
 from graspaff.registry import RunContext
 from graspaff.types import NoResult
 from graspaff_sapien.env import REGION_COLORS
-from graspaff_sapien.robots import atomic_write_bytes, atomic_write_text
 from graspaff_sapien.trials import grasp_region
 
 
@@ -65,7 +65,7 @@ def write_png(path: Path, rgb: np.ndarray) -> None:
     ok, buf = cv2.imencode(".png", np.ascontiguousarray(rgb[..., ::-1]))
     if not ok:  # pragma: no cover
         raise RuntimeError(f"could not encode {path}")
-    atomic_write_bytes(path, buf.tobytes())
+    write_atomic(path, buf.tobytes())
 
 
 def overview_image(env: Any, region: int) -> np.ndarray:
@@ -156,7 +156,7 @@ def run_episode(
         "material": env.model.material,
         "texture": env.model.texture,
     }
-    atomic_write_text(out / "episode.json", json.dumps(episode, indent=2))
+    write_atomic(out / "episode.json", json.dumps(episode, indent=2))
     if ctx.console is not None:
         ctx.console.print(
             f"grasp_episode {scene_name}/{env.model.name} region {region}: "

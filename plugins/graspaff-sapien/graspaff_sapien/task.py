@@ -17,9 +17,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from omegaconf import DictConfig, OmegaConf
 
 from graspaff.data import write_atomic
+from graspaff.pipeline import send_node
 from graspaff.registry import RunContext
 from graspaff.types import NoResult
 from graspaff_sapien.env import REGION_COLORS
@@ -32,31 +32,6 @@ class GraspEpisodeConfig:
 
     images: bool = True  # write head.png / overview.png (needs rendering)
     max_attempts: int = 3  # grasp tries over alternative candidates (see trials.grasp_region)
-
-
-def _get(cfg: Any, key: str, default: Any = None) -> Any:
-    if cfg is None:
-        return default
-    value = (
-        OmegaConf.select(cfg, key, default=default)
-        if isinstance(cfg, DictConfig)
-        else cfg.get(key, default)
-    )
-    return default if value is None else value
-
-
-def _node(cfg: Any, key: str, default_name: str) -> tuple[str, dict[str, Any]]:
-    node = _get(cfg, key)
-    if node is None:
-        return default_name, {}
-    if isinstance(node, str):
-        return node, {}
-    plain = (
-        OmegaConf.to_container(node, resolve=True) if isinstance(node, DictConfig) else dict(node)
-    )
-    assert isinstance(plain, dict)
-    name = str(plain.pop("name", default_name) or default_name)
-    return name, {str(k): v for k, v in plain.items()}
 
 
 def write_png(path: Path, rgb: np.ndarray) -> None:
@@ -86,29 +61,16 @@ def run_episode(
     task_cfg = task_cfg or GraspEpisodeConfig()
     regs = ctx.registries
     t_start = time.perf_counter()
-    scene_name, scene_over = _node(cfg, "scene", "office")
-    robot_name, robot_over = _node(cfg, "robot", "pr2")
-    ik_name, ik_over = _node(cfg, "ik", "placo")
-    sim = _get(cfg, "sim")
-    sim_plain: dict[str, Any] = {}
-    if sim is not None:
-        plain = (
-            OmegaConf.to_container(sim, resolve=True) if isinstance(sim, DictConfig) else dict(sim)
-        )
-        assert isinstance(plain, dict)
-        sim_plain = {str(k): v for k, v in plain.items()}
-    send_name = str(sim_plain.pop("send", "sapien") or "sapien")
-    sim_plain.pop("name", None)
-    send_impl = regs["send"].get(send_name)
-    if "output_dir" in {f for f in getattr(send_impl.config, "__dataclass_fields__", {})}:
-        sim_plain.setdefault("output_dir", str(ctx.output_dir))
-    send = send_impl.build(sim_plain)
-    scene = regs["scene"].get(scene_name).build(scene_over)
-    robot_spec = regs["robot"].get(robot_name).build(robot_over)
-    ik = regs["ik"].get(ik_name).build(ik_over)
-    seed = int(_get(cfg, "seed", 0))
-    object_name = _get(cfg, "object")
-    region = _get(cfg, "region")
+    send_cfg = send_node(cfg, Path(ctx.output_dir), regs)
+    send_name = send_cfg["name"]
+    send = regs["send"].build(send_cfg)
+    scene_name = str(cfg.scene.name)
+    scene = regs["scene"].build(cfg.scene)
+    robot_spec = regs["robot"].build(cfg.robot or "pr2")
+    ik = regs["ik"].build(cfg.ik or "placo")
+    seed = int(cfg.seed)
+    object_name = cfg.object
+    region = cfg.region
     t0 = time.perf_counter()
     scene.build(robot=robot_spec, ik=ik)
     t_build = time.perf_counter() - t0

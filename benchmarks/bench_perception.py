@@ -1,13 +1,26 @@
 """Benchmarks of graspaff-perception's stages on this machine's CPU.
 
     .venv/bin/python benchmarks/bench_perception.py [--repeats 20] [--threads 2] [--json out.json]
+    .venv/bin/python benchmarks/bench_perception.py --grasp [--seeds 2] [--first-seed 0]
+        [--regions truth|patches]
+        [--scenes kitchen,dining_room,office] [--classes mug,cup] [--all-regions] [--json out.json]
+
+Timing mode (default):
 
 * CNN inference per image (``perception=cnn``: crop + resize + forward), target ≤ 20 ms;
 * regions per object (``regions=patches``, with and without the simulator's mask), ≤ 200 ms;
 * grasp pose per region (``grasp_pose=dominant_plane``), ≤ 10 ms.
 
-Frames are rendered in SAPIEN (320x240 head camera, one distractor) for a spread of catalogue
-classes; the render time is not counted.  Medians and 90th percentiles in milliseconds.
+Frames are the simulator's head-camera frames (640x480, the scene's distractors) for a spread
+of catalogue classes; the render time is not counted.  Medians and 90th percentiles in ms.
+
+``--grasp`` mode: execution success of ``grasp_pose=dominant_plane`` poses with the sapien
+send, one try per episode, for the 16 robot-test classes x scenes x seeds (the class's first
+graspable region, or every graspable region with ``--all-regions``).  The patch is the visible
+ground-truth region (``--regions truth``: the head frame's points under the truth region mask)
+or the ``regions=patches`` output for that label.  Each episode is then re-initialised (same
+seed, same world) and the simulator's ground-truth planner (``grasp_pose_from_points`` on the
+full labelled region and surface) is sent once too, for a same-episode comparison.
 """
 
 from __future__ import annotations
@@ -47,22 +60,35 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=10)
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--json", default="")
+    parser.add_argument("--grasp", action="store_true", help="execution-success mode")
+    parser.add_argument("--seeds", type=int, default=2)
+    parser.add_argument("--first-seed", type=int, default=0)
+    parser.add_argument("--scenes", default="kitchen,dining_room,office")
+    parser.add_argument("--classes", default="")
+    parser.add_argument("--regions", default="truth", choices=("truth", "patches"))
+    parser.add_argument("--all-regions", action="store_true")
+    parser.add_argument("--no-reference", action="store_true", help="skip the GT planner")
     args = parser.parse_args()
     warnings.filterwarnings("ignore")
+    if args.grasp:
+        grasp_benchmark(args)
+        return
     import torch
 
     torch.set_num_threads(args.threads)
     from graspaff_perception.cnn import CnnConfig, CnnPerception
     from graspaff_perception.grasp_pose import DominantPlane, DominantPlaneConfig
     from graspaff_perception.patches import Patches, PatchesConfig
-    from graspaff_perception.render import Studio
+    from graspaff_perception.scene_data import SCENE_OF_LOCATION, SceneRenderer
 
+    from graspaff.catalogue import load_catalogue
     from graspaff.types import GripperPose, Regions
 
-    studio = Studio(320, 240)
+    cat = load_catalogue()
+    renderer = SceneRenderer(640, 480)
     rng = np.random.default_rng(0)
     frames = [
-        studio.render(n, 10_000 + k, rng, n_distractors=1, distractor_pool=list(CLASSES)).frame
+        renderer.render(SCENE_OF_LOCATION[cat[n].locations[0]], n, 10_000 + k, rng)[0].frame
         for k, n in enumerate(CLASSES)
     ]
     cnn = CnnPerception(CnnConfig(threads=args.threads))
@@ -96,6 +122,108 @@ def main() -> None:
         "regions": n_poses,
     }
     print(json.dumps(res, indent=1))
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(res, fh, indent=1)
+
+
+def grasp_benchmark(args: argparse.Namespace) -> None:
+    from collections import defaultdict
+
+    from graspaff_perception.frames import finite_cloud
+    from graspaff_perception.grasp_pose import DominantPlane, DominantPlaneConfig
+    from graspaff_perception.patches import Patches, PatchesConfig
+    from graspaff_sapien.grasp_pose import grasp_pose_from_points
+    from graspaff_sapien.scenes import Scene, make_scene_config
+    from graspaff_sapien.send import SapienSend, SapienSendConfig
+    from graspaff_sapien.trials import grasp_params, robot_xy
+
+    from graspaff.catalogue import load_catalogue
+    from graspaff.types import GripperPose, NoResult, Region, Regions
+
+    cat = load_catalogue()
+    classes = [
+        c for c in cat.robot_test_classes() if not args.classes or c.name in args.classes.split(",")
+    ]
+    send = SapienSend(SapienSendConfig())
+    dominant = DominantPlane(DominantPlaneConfig())
+    patches = Patches(PatchesConfig(use_sim_mask=True))
+    rows: list[dict[str, Any]] = []
+    for scene_name in args.scenes.split(","):
+        scene = Scene(
+            scene_name,
+            make_scene_config(scene_name)(
+                objects=[c.name for c in classes], overview_camera=[32, 24]
+            ),
+        )
+        scene.build()
+        for cls in classes:
+            for region in cls.graspable if args.all_regions else cls.graspable[:1]:
+                for seed in range(args.first_seed, args.first_seed + args.seeds):
+                    t0 = time.perf_counter()
+                    env = scene.initialize(seed, cls.name, region)
+                    frame = env.observe()
+                    patch: Region | NoResult
+                    if args.regions == "truth":
+                        mask = np.asarray(frame.truth["region_mask"]) == region
+                        pts, _ = finite_cloud(frame, mask)
+                        patch = Region(region, pts)
+                    else:
+                        got = patches(frame)
+                        patch = (
+                            got.regions[region]
+                            if isinstance(got, Regions) and region in got.regions
+                            else NoResult("regionsFromCloud", "region not found", str(got))
+                        )
+                    pose = dominant(patch, frame) if isinstance(patch, Region) else patch
+                    row: dict[str, Any] = {
+                        "scene": scene_name,
+                        "class": cls.name,
+                        "shape": cls.shape,
+                        "region": region,
+                        "seed": seed,
+                    }
+                    if isinstance(pose, GripperPose):
+                        kind = "top" if pose.approach[2] < -0.9 else "side"
+                        r = send(pose, env)
+                        row.update(ok=bool(r.success), reason=r.reason, kind=kind)
+                    else:
+                        row.update(ok=False, reason=f"no pose: {pose.reason}", kind="none")
+                    if not args.no_reference:
+                        env = scene.initialize(seed, cls.name, region)
+                        ref = grasp_pose_from_points(
+                            env.region_points_world(region),
+                            env.world.support_top,
+                            robot_xy(env),
+                            grasp_params(env.world.spec),
+                            context=env.surface_context(),
+                            region=region,
+                        )
+                        rr = send(ref, env) if isinstance(ref, GripperPose) else None
+                        row["ref_ok"] = bool(rr is not None and rr.success)
+                        row["ref_reason"] = rr.reason if rr is not None else "no pose"
+                    row["wall_s"] = round(time.perf_counter() - t0, 2)
+                    rows.append(row)
+                    print(json.dumps(row), flush=True)
+    by: dict[str, dict[str, list[bool]]] = defaultdict(lambda: defaultdict(list))
+    reasons: dict[str, int] = defaultdict(int)
+    for row in rows:
+        for key in ("class", "shape", "scene"):
+            by[key][row[key]].append(row["ok"])
+        reasons[row["reason"]] += 1
+    rate = lambda v: round(float(np.mean(v)), 3) if v else None  # noqa: E731
+    res = {
+        "episodes": len(rows),
+        "regions": args.regions,
+        "success": rate([r["ok"] for r in rows]),
+        "reference_success": (None if args.no_reference else rate([r["ref_ok"] for r in rows])),
+        "per_class": {k: rate(v) for k, v in by["class"].items()},
+        "per_shape": {k: rate(v) for k, v in by["shape"].items()},
+        "per_scene": {k: rate(v) for k, v in by["scene"].items()},
+        "reasons": dict(reasons),
+        "rows": rows,
+    }
+    print(json.dumps({k: v for k, v in res.items() if k != "rows"}, indent=1))
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(res, fh, indent=1)

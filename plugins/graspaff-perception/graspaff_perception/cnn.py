@@ -28,9 +28,9 @@ from graspaff.types import CameraFrame, Labels, NoResult
 from graspaff_perception.frames import check_frame
 
 STAGE = "imageToLabels"
-CROP = 64  # stored crop side (datasets keep this size)
+CROP = 96  # stored crop side (datasets keep this size)
 SCENE = (64, 48)  # stored scene image (W, H)
-NET_CROP = 48  # what the network sees: stored images scaled down by prepare()
+NET_CROP = 64  # what the network sees: stored images scaled down by prepare()
 NET_SCENE = (48, 36)
 OBJECT_HEADS = ("shape", "material", "texture", "category")
 HEADS = (*OBJECT_HEADS, "location")

@@ -4,9 +4,10 @@
 writes ``models/regions_svm.npz``, ``models/cnn.pt`` and ``models/cnn.json`` (the model card)
 into the package (or ``task.output``), with progress bars.
 
-``graspaff task=eval_perception eval.seed=S eval.n_images=N`` renders ``N`` images of unseen
-instances (instance seeds ``10_000 + 100·S + i // 30``, render seed ``S``) cycling through the
-catalogue's classes, runs the configured ``perception`` and ``regions`` implementations and
+``graspaff task=eval_perception eval.seed=S eval.n_images=N`` takes ``N`` head-camera frames
+of unseen instances (instance seeds ``20_000 + 1000·S + i``) in the simulator's scenes, cycling
+through the catalogue's classes (:func:`graspaff_perception.scene_data.plan`), runs the
+configured ``perception`` and ``regions`` implementations and
 writes ``perception_eval.json`` (atomically), ``confusion.png`` and ``regions_figure.png`` (the
 paper's Fig. 1/6: the head image with the predicted regions colour-coded and the top three
 (affordance, region) labels from the configured reasoner).
@@ -65,13 +66,13 @@ def _progress(ctx: RunContext, description: str) -> Any:
 
 @dataclass
 class TrainPerceptionConfig:
-    regions: bool = True  # train the region SVM
+    regions: bool = False  # retrain the region SVM (opt-in: the shipped one is better, see docs)
     cnn: bool = True  # train the CNN
     region_instances: int = 10  # instances per class for the SVM
-    n_instances: int = 12  # CNN: training instances per class
-    views: int = 4  # CNN: renders per instance
-    test_instances: int = 3  # CNN: held-out instances per class (unseen seeds)
-    epochs: int = 12
+    n_episodes: int = 600  # CNN: scene episodes (one new object instance each)
+    views: int = 3  # CNN: head-camera views per episode (rest posture, then jittered)
+    test_episodes: int = 210  # CNN: held-out episodes (unseen instances), one view each
+    epochs: int = 32
     width: int = 16
     seed: int = 0
     threads: int = 2
@@ -120,9 +121,9 @@ class TrainPerception:
                     "train_accuracy": res.train_accuracy,
                 }
             if c.cnn:
-                train_spec = DatasetSpec(n_instances=c.n_instances, views=c.views, seed=c.seed)
+                train_spec = DatasetSpec(n_episodes=c.n_episodes, views=c.views, seed=c.seed)
                 test_spec = DatasetSpec(
-                    n_instances=c.test_instances, views=2, seed=c.seed + 1, instance_offset=10_000
+                    n_episodes=c.test_episodes, views=1, seed=c.seed + 1, instance_offset=10_000
                 )
                 data = {}
                 for name, spec in (("train", train_spec), ("test", test_spec)):
@@ -171,11 +172,16 @@ class TrainPerception:
 # -- eval ------------------------------------------------------------------------------------
 
 
+#: Eval images: unseen instances (seeds 20 000 + 1000·S + i) and plan seed 500 + S.
+EVAL_INSTANCE_OFFSET = 20_000
+EVAL_PLAN_SEED = 500
+
+
 @dataclass
 class EvalPerceptionConfig:
-    width: int = 320
-    height: int = 240
-    n_distractors: int = 1
+    width: int = 640  # the head camera (the main job's 640x480)
+    height: int = 480
+    max_distractors: int = 3
     n_figure: int = 4  # images in the Fig. 1/6-like figure
     reasoner_labels: bool = True  # top-3 (affordance, region) from cfg.reasoner in the figure
 
@@ -197,7 +203,7 @@ class EvalPerception:
         self.config = config
 
     def __call__(self, cfg: DictConfig, ctx: RunContext) -> dict[str, Any]:
-        from graspaff_perception.render import Studio
+        from graspaff_perception.scene_data import Jitter, SceneRenderer, labelled_frames, plan
         from graspaff_perception.train_regions import view_hausdorff
 
         seed, n_images = _eval_node(cfg)
@@ -205,9 +211,8 @@ class EvalPerception:
         perception = ctx.registries["perception"].build(cfg.perception or "cnn")
         regions_impl = ctx.registries["regions"].build(cfg.regions or "patches")
         cat = load_catalogue()
-        names = list(cat)
-        studio = Studio(c.width, c.height)
-        rng = np.random.default_rng([seed, 11])
+        renderer = SceneRenderer(c.width, c.height, Jitter(max_distractors=c.max_distractors))
+        items = plan(n_images, EVAL_PLAN_SEED + seed, EVAL_INSTANCE_OFFSET + 1000 * seed)
         conf = {a: np.zeros((len(VOCABULARY[a]),) * 2, np.int64) for a in ATTRIBUTES}
         correct = {a: 0 for a in ATTRIBUTES}
         n_labelled = 0
@@ -217,19 +222,15 @@ class EvalPerception:
         figure_items: list[dict[str, Any]] = []
         with _progress(ctx, "eval_perception") as bar:
             t = bar.add_task("render + perceive", total=n_images, info="")
-            for i in range(n_images):
-                name = names[(i + seed) % len(names)]
+            for (_scene, name, _inst), lfs in zip(
+                items, labelled_frames(items, EVAL_PLAN_SEED + seed, renderer), strict=True
+            ):
+                if not lfs:
+                    failures["target out of view"] = failures.get("target out of view", 0) + 1
+                    bar.update(t, advance=1, info=name)
+                    continue
+                lf = lfs[0]
                 cls = cat[name]
-                inst = 10_000 + 100 * seed + i // len(names)
-                lf = studio.render(
-                    name,
-                    inst,
-                    rng,
-                    material=str(rng.choice(cls.materials)),
-                    texture=str(rng.choice(cls.textures)),
-                    n_distractors=c.n_distractors,
-                    distractor_pool=names,
-                )
                 frame = with_truth(lf.frame, lf.truth())
                 labels = perception(frame)
                 if isinstance(labels, NoResult):

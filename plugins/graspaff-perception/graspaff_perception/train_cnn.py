@@ -1,10 +1,12 @@
 """The CNN's image dataset (rendered) and its training and evaluation.
 
-Dataset: every catalogue class; per class ``n_instances`` instances (instance seeds from
-``instance_offset``), each with a material and texture drawn uniformly from the class's lists,
-rendered ``views`` times in one of the class's locations with random pose, lighting, camera
-jitter and 0-2 distractor objects.  Training instances use seeds ``0..``; held-out ones
-``10_000..`` (unseen instances) with a different render seed (unseen poses, lights, cameras).
+Dataset: head-camera frames of the simulator's own scenes (:mod:`graspaff_perception.scene_data`):
+``n_episodes`` episodes cycling through the catalogue classes, each a fresh object instance
+(instance seed ``instance_offset + i``: size, proportions, colour, material, texture), in one of
+the class's locations (60 %) or any of the seven, with the scene's seeded pose and 0-3
+distractors, seen ``views`` times (the rest posture, then head pan/tilt jitter).  Training
+instances use seeds ``0..``; held-out ones ``10_000..`` (unseen instances) with another plan
+seed (unseen scenes, poses, distractors, cameras).
 Datasets are cached as ``.npz`` under ``~/.cache/graspaff/perception`` (atomic writes).
 """
 
@@ -24,13 +26,23 @@ import numpy as np
 import torch
 from torch import nn
 
-from graspaff.catalogue import VOCABULARY, load_catalogue
-from graspaff_perception.cnn import HEADS, AttributeNet, crop_box, crop_image, prepare, scene_image
-from graspaff_perception.render import Studio
+from graspaff.catalogue import VOCABULARY
+from graspaff_perception.cnn import (
+    CROP,
+    HEADS,
+    NET_CROP,
+    NET_SCENE,
+    AttributeNet,
+    crop_box,
+    crop_image,
+    prepare,
+    scene_image,
+)
+from graspaff_perception.scene_data import Jitter, SceneRenderer, labelled_frames, plan
 from graspaff_perception.svm import atomic_write_bytes, atomic_write_text
 
 Progress = Callable[[int, int], None]
-DATA_VERSION = "1"
+DATA_VERSION = "2"
 
 
 def cache_dir() -> Path:
@@ -40,13 +52,13 @@ def cache_dir() -> Path:
 
 @dataclass(frozen=True)
 class DatasetSpec:
-    n_instances: int = 12
-    views: int = 4
-    seed: int = 0  # render seed
-    instance_offset: int = 0
-    width: int = 160
-    height: int = 120
-    max_distractors: int = 2
+    n_episodes: int = 600  # scene episodes (one object instance each), classes in turn
+    views: int = 3  # frames per episode: the rest posture, then head-jittered
+    seed: int = 0  # plan + jitter seed
+    instance_offset: int = 0  # instance seeds instance_offset + i
+    width: int = 640  # the head camera (the main job's 640x480)
+    height: int = 480
+    max_distractors: int = 3
 
     def key(self) -> str:
         text = json.dumps({**asdict(self), "v": DATA_VERSION}, sort_keys=True)
@@ -57,46 +69,30 @@ def generate(
     spec: DatasetSpec,
     classes: Sequence[str] | None = None,
     progress: Progress | None = None,
-    studio: Studio | None = None,
+    renderer: SceneRenderer | None = None,
 ) -> dict[str, np.ndarray]:
-    cat = load_catalogue()
-    names = list(classes or cat)
-    studio = studio or Studio(spec.width, spec.height)
-    rng = np.random.default_rng([spec.seed, 7])
+    """Render ``spec`` in the simulator's scenes; crops, scene images and labels."""
+    renderer = renderer or SceneRenderer(
+        spec.width, spec.height, Jitter(max_distractors=spec.max_distractors)
+    )
+    items = plan(spec.n_episodes, spec.seed, spec.instance_offset, classes)
     crops: list[np.ndarray] = []
     scenes: list[np.ndarray] = []
     objects: list[str] = []
     labels: dict[str, list[int]] = {a: [] for a in HEADS}
-    total = len(names) * spec.n_instances * spec.views
-    done = 0
-    for inst in range(spec.instance_offset, spec.instance_offset + spec.n_instances):
-        for name in names:
-            cls = cat[name]
-            material = str(rng.choice(cls.materials))
-            texture = str(rng.choice(cls.textures))
-            for _ in range(spec.views):
-                lf = studio.render(
-                    name,
-                    inst,
-                    rng,
-                    material=material,
-                    texture=texture,
-                    n_distractors=int(rng.integers(spec.max_distractors + 1)),
-                    distractor_pool=names,
-                    distance=(0.4, 0.8),
-                )
-                f = lf.frame
-                box = crop_box(f.segmentation == f.target_id)
-                done += 1
-                if box is None:
-                    continue
-                crops.append(crop_image(f.rgb, box))
-                scenes.append(scene_image(f.rgb))
-                for a in HEADS:
-                    labels[a].append(VOCABULARY[a].index(lf.values[a]))
-                objects.append(name)
-                if progress:
-                    progress(done, total)
+    for done, lfs in enumerate(labelled_frames(items, spec.seed, renderer, spec.views), 1):
+        for lf in lfs:
+            f = lf.frame
+            box = crop_box(f.segmentation == f.target_id)
+            if box is None:
+                continue
+            crops.append(crop_image(f.rgb, box))
+            scenes.append(scene_image(f.rgb))
+            for a in HEADS:
+                labels[a].append(VOCABULARY[a].index(lf.values[a]))
+            objects.append(lf.object_name)
+        if progress:
+            progress(done, len(items))
     return {
         "crops": np.stack(crops),
         "scenes": np.stack(scenes),
@@ -175,7 +171,7 @@ def train(
             sched.step()
             step += 1
             if progress:
-                progress(step, steps, float(loss))
+                progress(step, steps, float(loss.detach()))
     model.eval()
     return model
 
@@ -219,6 +215,11 @@ def model_card(
     return {
         "model": "AttributeNet (ResNet-style, trained from scratch)",
         "width": settings.width,
+        "data_source": (
+            "graspaff_sapien scenes (all 7 locations): Scene.initialize(seed, object) + "
+            "env.observe() head-camera frames and their truth"
+        ),
+        "input": {"crop_stored": CROP, "crop_net": NET_CROP, "scene_net": list(NET_SCENE)},
         "classes": {a: list(VOCABULARY[a]) for a in HEADS},
         "train_data": {**asdict(train_spec), "n_images": n_train},
         "test_data": {**asdict(test_spec), "n_images": n_test},

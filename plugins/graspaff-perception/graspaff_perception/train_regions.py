@@ -1,7 +1,8 @@
 """Training and evaluating the region SVM of ``regions=patches`` on rendered catalogue objects.
 
 Training views: every catalogue class, instance seeds ``0..n_instances-1`` (+ ``seed`` offset),
-rendered in the :class:`~graspaff_perception.render.Studio` with random pose, light, camera.
+head-camera frames of the simulator's scenes (:mod:`graspaff_perception.scene_data`: one of
+the class's locations or any, the scene's seeded pose and distractors).
 Each view is decomposed into patches exactly as at run time, and each patch is labelled with
 the majority ground-truth region of its points (from the models' per-part region labels).
 Evaluation uses unseen instance seeds (``10_000 + ...``) and reports d_h per shape context.
@@ -33,7 +34,7 @@ from graspaff_perception.patches import (
     patch_features,
     segment_target,
 )
-from graspaff_perception.render import LabelledFrame, Studio
+from graspaff_perception.scene_data import LabelledFrame, SceneRenderer, labelled_frames, plan
 from graspaff_perception.svm import RbfSvm, fit_rbf_svm
 
 EVAL_INSTANCE_OFFSET = 10_000
@@ -44,15 +45,16 @@ def views(
     classes: Sequence[str],
     instance_seeds: Iterable[int],
     render_seed: int,
-    studio: Studio | None = None,
-    n_distractors: int = 0,
+    renderer: SceneRenderer | None = None,
 ) -> Iterable[LabelledFrame]:
-    studio = studio or Studio(320, 240)
-    rng = np.random.default_rng(render_seed)
-    pool = list(load_catalogue())
-    for inst in instance_seeds:
-        for name in classes:
-            yield studio.render(name, inst, rng, n_distractors=n_distractors, distractor_pool=pool)
+    """One head-camera frame per (instance seed, class), in the simulator's scenes."""
+    items = [
+        (scene, name, inst)
+        for k, inst in enumerate(instance_seeds)
+        for scene, name, _ in plan(len(classes), render_seed + 1000 * k, inst, classes)
+    ]
+    for lfs in labelled_frames(items, render_seed, renderer):
+        yield from lfs
 
 
 def patch_dataset(lf: LabelledFrame, config: PatchesConfig) -> tuple[FloatArray, np.ndarray] | None:
@@ -146,7 +148,6 @@ def evaluate_regions(
     seed: int = 0,
     classes: Sequence[str] | None = None,
     progress: Progress | None = None,
-    n_distractors: int = 0,
 ) -> dict[str, Any]:
     """Mean d_h (3-D and 2-D) per shape context on unseen instances; per-class means too."""
     cat = load_catalogue()
@@ -156,9 +157,7 @@ def evaluate_regions(
     per_class: dict[str, list[tuple[float, float]]] = {}
     failures: dict[str, int] = {}
     total = n_instances * len(classes)
-    for k, lf in enumerate(
-        views(classes, seeds, EVAL_INSTANCE_OFFSET + seed, n_distractors=n_distractors)
-    ):
+    for k, lf in enumerate(views(classes, seeds, EVAL_INSTANCE_OFFSET + seed)):
         regions, info = patches.run(lf.frame)
         if isinstance(regions, NoResult):
             failures[regions.reason] = failures.get(regions.reason, 0) + 1

@@ -2,7 +2,14 @@ import dataclasses
 
 import numpy as np
 import pytest
-from graspaff_perception.cnn import DEFAULT_WEIGHTS, CnnConfig, CnnPerception, crop_box, object_crop
+from graspaff_perception.cnn import (
+    CROP,
+    DEFAULT_WEIGHTS,
+    CnnConfig,
+    CnnPerception,
+    crop_box,
+    object_crop,
+)
 from graspaff_perception.frames import with_truth
 from graspaff_perception.oracle import OracleConfig, OraclePerception
 from graspaff_perception.synthetic import blank_frame, box_scene_frame
@@ -18,7 +25,7 @@ def test_crop_box_is_square_and_padded() -> None:
     mask[10:20, 30:50] = True
     x0, y0, x1, y1 = crop_box(mask)  # type: ignore[misc]
     assert x1 - x0 == y1 - y0 and x1 - x0 > 20
-    assert object_crop(box_scene_frame()).shape == (64, 64, 3)  # type: ignore[union-attr]
+    assert object_crop(box_scene_frame()).shape == (CROP, CROP, 3)  # type: ignore[union-attr]
 
 
 @needs_weights

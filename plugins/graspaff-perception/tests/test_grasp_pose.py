@@ -45,10 +45,17 @@ def test_pose_of_vertical_patch_faces_camera() -> None:
     pts = np.column_stack(
         [np.full(300, 0.05), rng.uniform(-0.02, 0.02, 300), rng.uniform(0.0, 0.1, 300)]
     )
-    pose = DominantPlane(DominantPlaneConfig())(Region(2, pts), blank_frame(eye=(-0.6, 0.0, 0.3)))
+    pose = DominantPlane(DominantPlaneConfig(arm_offset_right_m=0.0))(
+        Region(2, pts), blank_frame(eye=(-0.6, 0.0, 0.3))
+    )
     assert isinstance(pose, GripperPose)
-    np.testing.assert_allclose(pose.approach, [1, 0, 0], atol=0.02)
-    assert abs(pose.rotation[:, 1] @ [0, 1, 0]) > 0.99  # narrow width is y (4 cm < 10 cm)
+    # a side grasp from the camera's side, tilted 15 degrees down (forearm above the support)
+    t = DominantPlaneConfig().side_tilt_rad
+    np.testing.assert_allclose(pose.approach, [np.cos(t), 0, -np.sin(t)], atol=0.02)
+    assert abs(pose.rotation[:, 1] @ [0, 1, 0]) > 0.99  # closing horizontal, across the patch
+    # the pre-grasp lies back along the approach, towards the camera
+    pre = pose.position - pose.pre_grasp_offset * pose.approach
+    assert pre[0] < pose.position[0] and pre[2] > pose.position[2]
 
 
 def test_too_wide_patch_is_rejected() -> None:
@@ -80,3 +87,77 @@ def test_patch_facing_the_support_is_rejected() -> None:
 def test_bad_config_raises_at_build() -> None:
     with pytest.raises(ValueError):
         DominantPlane(DominantPlaneConfig(method="svd"))
+
+
+def _box_patch(frame, select):
+    from graspaff_perception.frames import finite_cloud
+
+    pts, _ = finite_cloud(frame, frame.segmentation == frame.target_id)
+    return pts[select(pts)]
+
+
+def test_support_from_ransac_and_top_grasp_on_box_lid() -> None:
+    from graspaff_perception.synthetic import box_scene_frame
+
+    frame = box_scene_frame(size=(0.06, 0.04, 0.08))
+    lid = _box_patch(frame, lambda p: p[:, 2] > 0.079)
+    dp = DominantPlane(DominantPlaneConfig())
+    scene = dp._scene(frame, lid)
+    assert scene.support_z == pytest.approx(0.0, abs=0.002)  # the table plane, by RANSAC
+    pose = dp(Region(1, lid), frame)
+    assert isinstance(pose, GripperPose)
+    np.testing.assert_allclose(pose.approach, [0, 0, -1], atol=1e-6)
+    assert abs(pose.rotation[:, 1] @ [0, 1, 0]) > 0.99  # across the 4 cm side
+    assert pose.width == pytest.approx(0.04, abs=0.006)
+    assert pose.position[2] == pytest.approx(0.07, abs=0.005)
+
+
+def test_low_patch_gets_a_top_grasp_not_a_side_grasp() -> None:
+    from graspaff_perception.synthetic import box_scene_frame
+
+    # the bottom 2 cm of the box's front: a side approach would put the fingers into the table
+    frame = box_scene_frame(size=(0.06, 0.04, 0.08))
+    base = _box_patch(frame, lambda p: (p[:, 2] < 0.02) & (p[:, 0] < -0.029))
+    pose = DominantPlane(DominantPlaneConfig())(Region(3, base), frame)
+    assert isinstance(pose, GripperPose)
+    assert pose.approach[2] < -0.99
+    reach = 0.0193 - 1.87 * pose.width**2  # the closed fingertips stay above the support
+    assert pose.position[2] - reach >= 0.0015 - 1e-9
+
+
+def test_side_grasp_on_tall_front_face_comes_from_the_robot() -> None:
+    from graspaff_perception.synthetic import box_scene_frame
+
+    frame = box_scene_frame(size=(0.05, 0.05, 0.16))
+    front = _box_patch(frame, lambda p: (p[:, 0] < -0.024) & (p[:, 2] > 0.03) & (p[:, 2] < 0.1))
+    pose = DominantPlane(DominantPlaneConfig(arm_offset_right_m=0.0))(Region(2, front), frame)
+    assert isinstance(pose, GripperPose)
+    assert pose.approach[0] > 0.9 and pose.approach[2] < 0  # from the camera, tilted down
+    assert abs(pose.rotation[:, 1][2]) < 1e-6  # horizontal closing axis
+    assert pose.width == pytest.approx(0.05, abs=0.01)
+    # the tool point is inside the box (half its width behind the front face)
+    assert pose.position[0] == pytest.approx(0.0, abs=0.012)
+
+
+def test_rim_gets_a_radial_pinch_on_the_near_wall() -> None:
+    ang = np.linspace(0, 2 * np.pi, 200, endpoint=False)
+    r = 0.04
+    rim = np.column_stack([r * np.cos(ang), r * np.sin(ang), np.full(200, 0.10)])
+    pose = DominantPlane(DominantPlaneConfig(arm_offset_right_m=0.0))(
+        Region(1, rim), blank_frame(eye=(-0.6, 0.0, 0.5))
+    )
+    assert isinstance(pose, GripperPose)
+    np.testing.assert_allclose(pose.approach, [0, 0, -1], atol=1e-6)
+    assert pose.position[0] == pytest.approx(-r, abs=0.003)  # the wall nearest the camera
+    assert abs(pose.rotation[:, 1] @ [1, 0, 0]) > 0.99  # closing radially
+
+
+def test_wide_low_patch_gets_no_side_grasp_into_the_support() -> None:
+    from graspaff_perception.synthetic import box_scene_frame
+
+    # a 12 cm wide, 2 cm tall box: too wide for a top grasp, too low for a side grasp
+    frame = box_scene_frame(size=(0.12, 0.12, 0.02))
+    top = _box_patch(frame, lambda p: p[:, 2] > 0.019)
+    out = DominantPlane(DominantPlaneConfig())(Region(1, top), frame)
+    assert isinstance(out, NoResult) and out.reason == "patch too wide"
+    assert "into the support" in out.detail

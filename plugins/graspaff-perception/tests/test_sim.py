@@ -1,4 +1,4 @@
-"""The stages on frames rendered in SAPIEN (CPU), small and seeded."""
+"""The stages on the simulator's own head-camera frames (SAPIEN, CPU), small and seeded."""
 
 import numpy as np
 import pytest
@@ -7,15 +7,15 @@ pytestmark = pytest.mark.sim
 
 
 @pytest.fixture(scope="module")
-def studio():
+def renderer():
     pytest.importorskip("sapien")
-    pytest.importorskip("graspaff_sapien.objects")
-    from graspaff_perception.render import Studio
+    pytest.importorskip("graspaff_sapien.scenes")
+    from graspaff_perception.scene_data import SceneRenderer
 
-    return Studio(320, 240)
+    return SceneRenderer(320, 240)
 
 
-def test_render_labels_and_stages(studio) -> None:
+def test_scene_frames_labels_and_stages(renderer) -> None:
     from graspaff_perception.cnn import DEFAULT_WEIGHTS, CnnConfig, CnnPerception
     from graspaff_perception.grasp_pose import DominantPlane, DominantPlaneConfig
     from graspaff_perception.patches import Patches, PatchesConfig
@@ -23,10 +23,13 @@ def test_render_labels_and_stages(studio) -> None:
 
     from graspaff.types import GripperPose, Labels, NoResult, Regions
 
-    lf = studio.render(
-        "can", 10_000, np.random.default_rng(0), n_distractors=1, distractor_pool=["ball", "box"]
-    )
+    lfs = renderer.render("office", "can", 10_000, np.random.default_rng(0), views=2)
+    assert len(lfs) == 2
+    lf = lfs[0]
+    assert lf.values["location"] == "office" and lf.values["category"] == "crockery"
     frame = lf.frame
+    # the jittered second view sees the same instance from a slightly different camera
+    assert not np.allclose(lfs[1].frame.extrinsics, frame.extrinsics)
     assert frame.rgb.shape == (240, 320, 3) and frame.rgb.dtype == np.uint8
     target = frame.segmentation == frame.target_id
     assert target.sum() > 200

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -212,6 +212,7 @@ def run_algorithm1(
     pose = timed("extractGraspPose", lambda: stages.grasp_pose(patch, frame))
     if out.failure is not None:
         return out
-    out.pose = pose
+    out.pose = pose if pose.region is not None else replace(pose, region=selection.region)
+    pose = out.pose
     out.result = timed("sendToRobot", lambda: stages.send(pose, env))
     return out

@@ -161,6 +161,7 @@ class GripperPose:
     rotation: FloatArray  # (3, 3) orientation gamma
     pre_grasp_offset: float = 0.10  # metres back along the approach axis
     width: float = 0.0  # patch width across the closing axis, metres
+    region: int | None = None  # the grasp region this pose is meant to hold
 
     @property
     def approach(self) -> FloatArray:
@@ -172,6 +173,7 @@ class GripperPose:
             "rotation": [[float(v) for v in row] for row in self.rotation],
             "pre_grasp_offset": self.pre_grasp_offset,
             "width": self.width,
+            "region": self.region,
         }
 
 

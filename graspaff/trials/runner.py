@@ -17,13 +17,13 @@ from __future__ import annotations
 import time
 import traceback
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import yaml
-from omegaconf import DictConfig, OmegaConf, open_dict
+from omegaconf import DictConfig, OmegaConf
 
 from graspaff.catalogue import load_catalogue
 from graspaff.data import data_home, resolve_worlds
@@ -104,18 +104,6 @@ def fit_held_out(
     kb.fit(worlds, list(attributes), np.random.default_rng(int(cfg.seed)))
     info["n_worlds"] = len(worlds)
     return kb, info
-
-
-def trial_stages(cfg: DictConfig, registries: Registries, output_dir: Path) -> Stages:
-    """The run's stages, with the simulator's own region check off (a trial judges the region
-    it chose itself; the scene's default region is not the chosen one)."""
-    cfg = cfg.copy()
-    sim = cfg.sim
-    impl = registries["send"].get(str(sim.get("send", "sapien")))
-    if "require_region" in {f.name for f in fields(impl.config)}:
-        with open_dict(cfg):
-            cfg.sim.require_region = False
-    return build_stages(cfg, registries, output_dir)
 
 
 @dataclass
@@ -363,7 +351,7 @@ def run_unit(
     cfg = OmegaConf.create(unit.cfg)
     assert isinstance(cfg, DictConfig)
     t0 = time.perf_counter()
-    stages = trial_stages(cfg, registries, Path(unit.output_dir))
+    stages = build_stages(cfg, registries, Path(unit.output_dir))  # poses carry their region
     kb, info = fit_held_out(
         cfg, registries, cfg.reasoner, cfg.features.attributes, unit.object_class
     )

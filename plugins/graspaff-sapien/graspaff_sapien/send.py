@@ -271,7 +271,7 @@ class SapienSend:
         if isinstance(plan, ExecutionResult):
             return plan
         t_plan = time.perf_counter() - t0
-        run = _Runner(env, plan, cfg)
+        run = _Runner(env, plan, cfg, pose.region)
         t1 = time.perf_counter()
         result = run.execute()
         wall = time.perf_counter() - t1
@@ -306,8 +306,12 @@ class _StepBudget(Exception):
 
 
 class _Runner:
-    def __init__(self, env: Any, plan: Plan, cfg: SapienSendConfig) -> None:
+    def __init__(
+        self, env: Any, plan: Plan, cfg: SapienSendConfig, region: int | None = None
+    ) -> None:
         self.env, self.plan, self.cfg = env, plan, cfg
+        #: the region the pads must hold: the pose's own, else the episode's
+        self.target_region = env.region if region is None else region
         world = env.world
         self.world = world
         self.robot = world.robot
@@ -481,7 +485,7 @@ class _Runner:
         _, pads = self.pad_contacts()
         if rise >= cfg.success_lift_fraction * cfg.lift_height_m and pads:
             res = self._result(True, "ok")
-            if cfg.require_region and res.contact_region != self.env.region:
+            if cfg.require_region and res.contact_region != self.target_region:
                 return replace(
                     res,
                     success=False,
@@ -489,7 +493,7 @@ class _Runner:
                     extra={
                         **dict(res.extra),
                         "detail": f"held by region {res.contact_region}, "
-                        f"not the target region {self.env.region}",
+                        f"not the target region {self.target_region}",
                     },
                 )
             return res

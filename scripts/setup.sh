@@ -5,6 +5,10 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+  # Debian's python3 needs python3-venv for `python3 -m venv`.
+  if ! python3 -c "import ensurepip, venv" 2>/dev/null; then
+    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq python3-venv
+  fi
   for script in plugins/*/scripts/install-system-deps.sh; do
     [ -f "$script" ] && bash "$script"
   done

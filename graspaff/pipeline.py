@@ -37,7 +37,6 @@ from graspaff.types import (
     NoResult,
     Regions,
     Selection,
-    World,
 )
 
 
@@ -94,17 +93,11 @@ def build_stages(cfg: DictConfig, registries: Registries, output_dir: Path) -> S
     )
 
 
-def fit_kb(
-    cfg: DictConfig,
-    registries: Registries,
-    keep: Callable[[World], bool] | None = None,
-) -> tuple[SemanticRelation, str, int]:
-    """The run's reasoner fitted on the run's worlds (those ``keep`` accepts): the KB, where
-    its worlds came from, and how many it learned from."""
+def fit_kb(cfg: DictConfig, registries: Registries) -> tuple[SemanticRelation, str, int]:
+    """The run's reasoner fitted on the run's worlds: the KB, where its worlds came from, and
+    how many it learned from."""
     d = cfg.dataset
     worlds, source = resolve_worlds(d.name, d.path, n_worlds=d.n_worlds, seed=d.seed, noise=d.noise)
-    if keep is not None:
-        worlds = [w for w in worlds if keep(w)]
     kb: SemanticRelation = registries["reasoner"].build(cfg.reasoner)
     kb.fit(worlds, list(cfg.features.attributes), np.random.default_rng(int(cfg.seed)))
     return kb, source, len(worlds)

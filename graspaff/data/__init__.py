@@ -193,9 +193,22 @@ def import_dataset(
     return target
 
 
-def embedded_worlds(n: int, seed: int, noise: float) -> list[World]:
-    """The project's own default worlds: generated from the embedded catalogue."""
-    return load_catalogue().generate_worlds(n, np.random.default_rng(seed), noise=noise)
+def embedded_worlds(
+    n: int, seed: int, noise: float, classes: Sequence[str] | None = None
+) -> list[World]:
+    """The project's own default worlds: generated from the embedded catalogue (from
+    ``classes`` only, when given)."""
+    return load_catalogue().generate_worlds(
+        n, np.random.default_rng(seed), noise=noise, classes=classes
+    )
+
+
+def uses_embedded(name: str = "auto", path: str | None = None) -> bool:
+    """Whether :func:`resolve_worlds` with this ``name`` and ``path`` gives embedded worlds."""
+    if path:
+        return False
+    imported = data_home() / "datasets" / "ardon2019" / "data.txt"
+    return name == "embedded" or (name == "auto" and not imported.exists())
 
 
 def resolve_worlds(
@@ -205,23 +218,23 @@ def resolve_worlds(
     n_worlds: int = 1000,
     seed: int = 0,
     noise: float = 0.1,
+    classes: Sequence[str] | None = None,
 ) -> tuple[list[World], str]:
-    """The worlds a run learns from and a description of where they came from."""
+    """The worlds a run learns from and a description of where they came from.  ``classes``
+    restricts embedded worlds to those catalogue classes (datasets have no class identity)."""
+    if uses_embedded(name, path):
+        return embedded_worlds(n_worlds, seed, noise, classes), f"embedded catalogue, seed {seed}"
     if path:
         p = Path(path).expanduser()
         file = p / "data.txt" if p.is_dir() else p
         return read_worlds(file), str(file)
     imported = data_home() / "datasets" / ("ardon2019" if name == "auto" else name)
-    if name not in ("auto", "embedded"):
-        if not imported.exists():
-            raise DatasetError(
-                f"dataset {name!r} is not imported (looked in {imported}); "
-                "run `graspaff-data import PATH`"
-            )
-        return read_worlds(imported / "data.txt"), str(imported)
-    if name == "auto" and (imported / "data.txt").exists():
-        return read_worlds(imported / "data.txt"), str(imported)
-    return embedded_worlds(n_worlds, seed, noise), f"embedded catalogue, seed {seed}"
+    if not (imported / "data.txt").exists():
+        raise DatasetError(
+            f"dataset {name!r} is not imported (looked in {imported}); "
+            "run `graspaff-data import PATH`"
+        )
+    return read_worlds(imported / "data.txt"), str(imported)
 
 
 def split_by_signature(

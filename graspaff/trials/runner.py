@@ -26,7 +26,8 @@ import yaml
 from omegaconf import DictConfig, OmegaConf
 
 from graspaff.catalogue import load_catalogue
-from graspaff.data import data_home, resolve_worlds
+from graspaff.data import resolve_worlds
+from graspaff.data import uses_embedded as data_uses_embedded
 from graspaff.figures import scene_figure
 from graspaff.hookspecs import SemanticRelation
 from graspaff.metrics import MISSING, bbox_diagonal, mesh_region_points, normalised_hausdorff
@@ -41,13 +42,8 @@ DH_SUCCESS = 0.2
 
 
 def uses_embedded(cfg: DictConfig) -> bool:
-    """Whether the run learns from the embedded catalogue (as :func:`resolve_worlds` decides)."""
-    d = cfg.dataset
-    if d.path:
-        return False
-    if d.name == "embedded":
-        return True
-    return d.name == "auto" and not (data_home() / "datasets" / "ardon2019" / "data.txt").exists()
+    """Whether the run learns from the embedded catalogue (so a class can be held out)."""
+    return data_uses_embedded(cfg.dataset.name, cfg.dataset.path)
 
 
 def features_of(name: str) -> list[str]:
@@ -79,27 +75,19 @@ def fit_held_out(
 ) -> tuple[SemanticRelation, dict[str, Any]]:
     """``reasoner`` fitted without ``held_out`` (embedded data) or on the authors' data."""
     d = cfg.dataset
-    if uses_embedded(cfg):
-        catalogue = load_catalogue()
-        others = [c for c in catalogue if c != held_out]
-        worlds = catalogue.generate_worlds(
-            int(d.n_worlds),
-            np.random.default_rng(int(d.seed)),
-            noise=float(d.noise),
-            classes=others,
-        )
-        info: dict[str, Any] = {
-            "source": f"embedded catalogue without {held_out}, seed {d.seed}",
-            "held_out": held_out,
-        }
-    else:
-        worlds, source = resolve_worlds(
-            d.name, d.path, n_worlds=d.n_worlds, seed=d.seed, noise=d.noise
-        )
-        info = {
+    embedded = uses_embedded(cfg)
+    others = [c for c in load_catalogue() if c != held_out] if embedded else None
+    worlds, source = resolve_worlds(
+        d.name, d.path, n_worlds=d.n_worlds, seed=d.seed, noise=d.noise, classes=others
+    )
+    info: dict[str, Any] = (
+        {"source": f"{source}, without {held_out}", "held_out": held_out}
+        if embedded
+        else {
             "source": f"{source} (authors' data: no class identity, so no class is held out)",
             "held_out": None,
         }
+    )
     kb: SemanticRelation = registries["reasoner"].build(reasoner)
     kb.fit(worlds, list(attributes), np.random.default_rng(int(cfg.seed)))
     info["n_worlds"] = len(worlds)

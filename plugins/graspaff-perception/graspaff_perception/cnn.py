@@ -30,7 +30,7 @@ from graspaff_perception.frames import check_frame
 STAGE = "imageToLabels"
 CROP = 96  # stored crop side (datasets keep this size)
 SCENE = (64, 48)  # stored scene image (W, H)
-NET_CROP = 64  # what the network sees: stored images scaled down by prepare()
+NET_CROP = 96  # what the network sees (the stored crop at full size: texture needs the detail)
 NET_SCENE = (48, 36)
 OBJECT_HEADS = ("shape", "material", "texture", "category")
 HEADS = (*OBJECT_HEADS, "location")
@@ -74,14 +74,20 @@ class Trunk(nn.Module):
 
 
 class AttributeNet(nn.Module):
-    """Shared trunk; a separate trunk-top per input would cost more than it brings here."""
+    """One trunk for the object crop, a small one for the whole image.
 
-    def __init__(self, width: int = 16) -> None:
+    ``n_objects > 0`` adds an auxiliary head over the catalogue's object classes: trained with
+    the others (the class decides most of shape and category), not a stage output.
+    """
+
+    def __init__(self, width: int = 16, n_objects: int = 0) -> None:
         super().__init__()
         self.trunk = Trunk(width)
         self.scene_trunk = Trunk(width // 2)
         d = self.trunk.out_dim
         self.heads = nn.ModuleDict({a: nn.Linear(d, len(VOCABULARY[a])) for a in OBJECT_HEADS})
+        if n_objects:
+            self.heads["object"] = nn.Linear(d, n_objects)
         self.location = nn.Linear(self.scene_trunk.out_dim, len(VOCABULARY["location"]))
         self.dropout = nn.Dropout(0.2)
 
@@ -89,6 +95,16 @@ class AttributeNet(nn.Module):
         f = self.dropout(self.trunk(crop))
         out = {a: head(f) for a, head in self.heads.items()}
         out["location"] = self.location(self.dropout(self.scene_trunk(scene)))
+        return out
+
+    def scores(
+        self, crop: torch.Tensor, scene: torch.Tensor, flip: bool = True
+    ) -> dict[str, torch.Tensor]:
+        """Softmax per head; with ``flip`` averaged over the crop and its mirror image."""
+        out = {a: torch.softmax(v, dim=1) for a, v in self(crop, scene).items()}
+        if flip:
+            mirror = self(crop.flip(3), scene)
+            out = {a: (v + torch.softmax(mirror[a], dim=1)) / 2 for a, v in out.items()}
         return out
 
 
@@ -139,10 +155,14 @@ def object_crop(frame: CameraFrame, mask_fallback: str = "centre") -> npt.NDArra
 
 
 def prepare(
-    crops: npt.NDArray[np.uint8], scenes: npt.NDArray[np.uint8]
+    crops: npt.NDArray[np.uint8], scenes: npt.NDArray[np.uint8], net_crop: int = NET_CROP
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """Stored crops and scene images → the network's input tensors (scaled down)."""
-    c = np.stack([cv2.resize(x, (NET_CROP, NET_CROP), interpolation=cv2.INTER_AREA) for x in crops])
+    """Stored crops and scene images → the network's input tensors."""
+    c = crops
+    if crops.shape[1] != net_crop:
+        c = np.stack(
+            [cv2.resize(x, (net_crop, net_crop), interpolation=cv2.INTER_AREA) for x in crops]
+        )
     s = np.stack([cv2.resize(x, NET_SCENE, interpolation=cv2.INTER_AREA) for x in scenes])
     return to_tensor(c), to_tensor(s)
 
@@ -162,12 +182,15 @@ class CnnConfig:
     width: int = 16
     threads: int = 2  # torch intra-op threads at inference
     mask_fallback: str = "centre"  # centre | none: what to crop without a target mask
+    flip: bool = True  # average the scores over the crop and its mirror image
 
 
 def load_model(path: Path, width: int = 16) -> tuple[AttributeNet, dict[str, Any]]:
+    """The weights and their model card (which gives the width, aux classes and input size)."""
     card_path = path.with_suffix(".json")
     card = json.loads(card_path.read_text()) if card_path.exists() else {}
-    model = AttributeNet(int(card.get("width", width)))
+    n_objects = len(card.get("classes", {}).get("object", []))
+    model = AttributeNet(int(card.get("width", width)), n_objects)
     model.load_state_dict(torch.load(path, map_location="cpu", weights_only=True))
     model.eval()
     return model, card
@@ -178,6 +201,7 @@ class CnnPerception:
         self.config = config
         path = Path(config.weights) if config.weights else DEFAULT_WEIGHTS
         self.model: AttributeNet | None = None
+        self.card: dict[str, Any] = {}
         self.error = ""
         if path.exists():
             self.model, self.card = load_model(path, config.width)
@@ -213,6 +237,7 @@ class CnnPerception:
         assert self.model is not None
         if torch.get_num_threads() != self.config.threads:
             torch.set_num_threads(self.config.threads)
+        net_crop = int(self.card.get("input", {}).get("crop_net", NET_CROP))
         with torch.inference_mode():
-            out = self.model(*prepare(crops, scenes))
-        return {a: torch.softmax(v, dim=1).numpy() for a, v in out.items()}
+            out = self.model.scores(*prepare(crops, scenes, net_crop), flip=self.config.flip)
+        return {a: v.numpy() for a, v in out.items()}

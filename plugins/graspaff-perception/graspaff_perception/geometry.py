@@ -107,7 +107,9 @@ def voxel_downsample(points: FloatArray, voxel: float) -> IntArray:
     if len(points) == 0 or voxel <= 0:
         return np.arange(len(points))
     keys = np.floor((points - points.min(axis=0)) / voxel).astype(np.int64)
-    _, first = np.unique(keys, axis=0, return_index=True)
+    dims = keys.max(axis=0) + 1
+    flat = (keys[:, 0] * dims[1] + keys[:, 1]) * dims[2] + keys[:, 2]  # one int per voxel
+    _, first = np.unique(flat, return_index=True)
     return np.sort(first)
 
 

@@ -56,8 +56,10 @@ class PatchesConfig:
     # segmentation without the mask
     support_threshold_m: float = 0.006
     max_support_tilt_deg: float = 20.0
-    cluster_radius_m: float = 0.012
+    cluster_radius_m: float = 0.016
     cluster_voxel_m: float = 0.004
+    coarse_stride: int = 2  # plane and clusters on every n-th pixel (row and column)
+    fine_lift_m: float = 0.002  # full-resolution target points: this far above the support
     max_object_m: float = 0.45
     max_range_m: float = 2.5
     # decomposition
@@ -72,6 +74,7 @@ class PatchesConfig:
     smooth_k: int = 8  # k-NN majority vote on the patch labels at full resolution (0: off)
     clean_components: bool = True  # a region keeps its largest connected piece; strays join
     # the neighbouring region
+    component_radius_m: float = 0.006  # neighbourhood radius of those pieces
     seed: int = 0
 
 
@@ -99,9 +102,14 @@ def segment_target(
         if len(pts) < config.min_object_points:
             return NoResult(STAGE, "no object found", f"{len(pts)} target points in the mask")
         return pts, pix
-    pts, pix = finite_cloud(frame)
-    if len(pts) < config.min_object_points:
-        return NoResult(STAGE, "empty cloud", f"{len(pts)} valid depth points")
+    # coarse to fine: plane and clusters on every ``coarse_stride``-th pixel, then the target
+    # at full resolution inside the chosen cluster's image box
+    step = max(1, config.coarse_stride)
+    grid = np.zeros(np.shape(frame.depth), bool)
+    grid[::step, ::step] = True
+    pts, pix = finite_cloud(frame, grid)
+    if len(pts) < config.min_object_points / step**2:
+        return NoResult(STAGE, "empty cloud", f"{len(pts)} valid depth points (every {step}th)")
     eye = frame.extrinsics[:3, 3]
     near = np.linalg.norm(pts - eye, axis=1) < config.max_range_m
     pts, pix = pts[near], pix[near]
@@ -117,12 +125,15 @@ def segment_target(
     if found is None:
         return NoResult(STAGE, "no support plane", "RANSAC found no horizontal plane")
     plane, _ = found
-    above = plane.distance(pts) > 1.5 * config.support_threshold_m
+    lift = 1.5 * config.support_threshold_m
+    above = plane.distance(pts) > lift
     pts, pix = pts[above], pix[above]
-    if len(pts) < config.min_object_points:
+    if len(pts) < config.min_object_points / step**2:
         return NoResult(STAGE, "no object found", "nothing above the support plane")
     keep = voxel_downsample(pts, config.cluster_voxel_m)
-    clusters = euclidean_clusters(pts[keep], config.cluster_radius_m, config.min_object_points // 4)
+    clusters = euclidean_clusters(
+        pts[keep], config.cluster_radius_m, max(3, config.min_object_points // (4 * step**2))
+    )
     axis = frame.extrinsics[:3, 2]
     best, best_d = None, np.inf
     for c in clusters:
@@ -138,13 +149,21 @@ def segment_target(
             best, best_d = c, d
     if best is None:
         return NoResult(STAGE, "no object found", f"{len(clusters)} clusters, none object-sized")
-    # every full-resolution point near the chosen cluster's down-sampled points
-    tree = cKDTree(pts[keep[best]])
-    dist, _ = tree.query(pts, k=1, distance_upper_bound=config.cluster_voxel_m * 1.5)
-    sel = np.isfinite(dist)
-    if sel.sum() < config.min_object_points:
-        return NoResult(STAGE, "no object found", f"target cluster has {int(sel.sum())} points")
-    return pts[sel], pix[sel]
+    # every full-resolution point in the cluster's image box, above the support and near the
+    # cluster's points
+    target = pts[keep[best]]
+    (v0, u0), (v1, u1) = pix[keep[best]].min(axis=0), pix[keep[best]].max(axis=0)
+    pad = 2 * step
+    box = np.zeros_like(grid)
+    box[max(0, v0 - pad) : v1 + pad + 1, max(0, u0 - pad) : u1 + pad + 1] = True
+    pts, pix = finite_cloud(frame, box)
+    near = plane.distance(pts) > config.fine_lift_m
+    reach = max(config.cluster_voxel_m * 1.5, config.cluster_radius_m)
+    dist, _ = cKDTree(target).query(pts[near], k=1, distance_upper_bound=reach)
+    near[near] = np.isfinite(dist)
+    if near.sum() < config.min_object_points:
+        return NoResult(STAGE, "no object found", f"target cluster has {int(near.sum())} points")
+    return pts[near], pix[near]
 
 
 # -- decomposition --------------------------------------------------------------------------
@@ -368,7 +387,7 @@ class Patches:
             votes = np.stack([(point_labels[nb] == r).sum(1) for r in (1, 2, 3)], 1)
             point_labels = np.argmax(votes, axis=1) + 1
         if self.config.clean_components:
-            point_labels = clean_components(pts, point_labels, self.config.cluster_radius_m / 2)
+            point_labels = clean_components(pts, point_labels, self.config.component_radius_m)
         info["point_labels"] = point_labels
         eye = frame.extrinsics[:3, 3]
         regions: dict[int, Region] = {}

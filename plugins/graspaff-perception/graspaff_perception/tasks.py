@@ -93,6 +93,7 @@ class TrainPerception:
             evaluate,
             load_or_generate,
             model_card,
+            object_classes,
             save_model,
             train,
         )
@@ -149,7 +150,7 @@ class TrainPerception:
                     ),
                 )
                 seconds = time.time() - start
-                ev = evaluate(model, data["test"])
+                ev = evaluate(model, data["test"], crop=settings.crop)
                 card = model_card(
                     train_spec,
                     test_spec,
@@ -158,6 +159,7 @@ class TrainPerception:
                     len(data["train"]["crops"]),
                     len(data["test"]["crops"]),
                     seconds,
+                    object_classes(data["train"]) if settings.object_head else (),
                 )
                 save_model(model, out / "cnn.pt", card)
                 result["cnn"] = {"accuracy": ev["accuracy"], "mean_accuracy": ev["mean_accuracy"]}

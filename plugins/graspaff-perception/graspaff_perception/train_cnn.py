@@ -120,8 +120,15 @@ class TrainSettings:
     lr: float = 3e-3
     weight_decay: float = 1e-4
     width: int = 16
+    crop: int = NET_CROP  # crop side the network sees
+    object_head: bool = True  # auxiliary head over the object classes
     seed: int = 0
     threads: int = 2
+
+
+def object_classes(data: dict[str, np.ndarray]) -> list[str]:
+    """The auxiliary head's classes: the object classes of the training data, sorted."""
+    return sorted({str(o) for o in data["objects"]})
 
 
 def _augment(
@@ -148,9 +155,13 @@ def train(
     torch.manual_seed(settings.seed)
     torch.set_num_threads(settings.threads)
     g = torch.Generator().manual_seed(settings.seed)
-    model = AttributeNet(settings.width)
-    crops, scenes = prepare(data["crops"], data["scenes"])
+    objects = object_classes(data) if settings.object_head else []
+    model = AttributeNet(settings.width, len(objects))
+    crops, scenes = prepare(data["crops"], data["scenes"], settings.crop)
     ys = {a: torch.from_numpy(data[f"y_{a}"]) for a in HEADS}
+    if objects:
+        index = {o: i for i, o in enumerate(objects)}
+        ys["object"] = torch.tensor([index[str(o)] for o in data["objects"]])
     n = crops.shape[0]
     steps = settings.epochs * ((n + settings.batch - 1) // settings.batch)
     opt = torch.optim.AdamW(model.parameters(), lr=settings.lr, weight_decay=settings.weight_decay)
@@ -164,7 +175,7 @@ def train(
             idx = order[i : i + settings.batch]
             c, s = _augment(crops[idx], scenes[idx], g)
             out = model(c, s)
-            loss = sum(loss_fn(out[a], ys[a][idx]) for a in HEADS)
+            loss = sum(loss_fn(out[a], ys[a][idx]) for a in ys)
             opt.zero_grad()
             loss.backward()
             opt.step()
@@ -176,13 +187,20 @@ def train(
     return model
 
 
-def evaluate(model: AttributeNet, data: dict[str, np.ndarray], batch: int = 256) -> dict[str, Any]:
+def evaluate(
+    model: AttributeNet,
+    data: dict[str, np.ndarray],
+    batch: int = 256,
+    crop: int = NET_CROP,
+    flip: bool = True,
+) -> dict[str, Any]:
     """Accuracy per attribute and confusion matrices (rows truth, columns prediction)."""
     preds: dict[str, list[np.ndarray]] = {a: [] for a in HEADS}
     model.eval()
     with torch.inference_mode():
         for i in range(0, len(data["crops"]), batch):
-            out = model(*prepare(data["crops"][i : i + batch], data["scenes"][i : i + batch]))
+            x = prepare(data["crops"][i : i + batch], data["scenes"][i : i + batch], crop)
+            out = model.scores(*x, flip=flip)
             for a in HEADS:
                 preds[a].append(out[a].argmax(1).numpy())
     acc, conf = {}, {}
@@ -211,6 +229,7 @@ def model_card(
     n_train: int,
     n_test: int,
     seconds: float,
+    objects: Sequence[str] = (),
 ) -> dict[str, Any]:
     return {
         "model": "AttributeNet (ResNet-style, trained from scratch)",
@@ -219,8 +238,8 @@ def model_card(
             "graspaff_sapien scenes (all 7 locations): Scene.initialize(seed, object) + "
             "env.observe() head-camera frames and their truth"
         ),
-        "input": {"crop_stored": CROP, "crop_net": NET_CROP, "scene_net": list(NET_SCENE)},
-        "classes": {a: list(VOCABULARY[a]) for a in HEADS},
+        "input": {"crop_stored": CROP, "crop_net": settings.crop, "scene_net": list(NET_SCENE)},
+        "classes": {**{a: list(VOCABULARY[a]) for a in HEADS}, "object": list(objects)},
         "train_data": {**asdict(train_spec), "n_images": n_train},
         "test_data": {**asdict(test_spec), "n_images": n_test},
         "training": asdict(settings),

@@ -30,7 +30,7 @@ from graspaff_perception.frames import check_frame
 STAGE = "imageToLabels"
 CROP = 96  # stored crop side (datasets keep this size)
 SCENE = (64, 48)  # stored scene image (W, H)
-NET_CROP = 96  # what the network sees (the stored crop at full size: texture needs the detail)
+NET_CROP = 64  # what the network sees: stored crops scaled down by prepare() (96 px scored lower)
 NET_SCENE = (48, 36)
 OBJECT_HEADS = ("shape", "material", "texture", "category")
 HEADS = (*OBJECT_HEADS, "location")
@@ -182,7 +182,7 @@ class CnnConfig:
     width: int = 16
     threads: int = 2  # torch intra-op threads at inference
     mask_fallback: str = "centre"  # centre | none: what to crop without a target mask
-    flip: bool = True  # average the scores over the crop and its mirror image
+    flip: bool = False  # average the scores over the crop and its mirror image
 
 
 def load_model(path: Path, width: int = 16) -> tuple[AttributeNet, dict[str, Any]]:

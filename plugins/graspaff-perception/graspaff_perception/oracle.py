@@ -1,19 +1,23 @@
-"""``perception=oracle``: the simulator's ground-truth attributes, for ablations.
+"""``perception=oracle`` and ``regions=oracle``: the simulator's ground truth, for ablations.
 
 The truth travels with the frame (the core's ``CameraFrame.truth``, filled by the simulator):
-``truth["values"]`` maps every attribute to its value; a frame without truth gives a
-:class:`NoResult`.
+``truth["values"]`` maps every attribute to its value and ``truth["region_mask"]`` gives the
+grasp region (1-3) of every target pixel; a frame without them gives a :class:`NoResult`.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from graspaff.catalogue import VOCABULARY
-from graspaff.types import CameraFrame, Labels, NoResult
-from graspaff_perception.frames import frame_truth
+from graspaff.types import CameraFrame, Labels, NoResult, Regions
+from graspaff_perception.frames import check_frame, finite_cloud, frame_truth
+from graspaff_perception.patches import regions_from_labels
 
 STAGE = "imageToLabels"
+REGIONS_STAGE = "regionsFromCloud"
 
 
 @dataclass
@@ -39,3 +43,35 @@ class OraclePerception:
                 if a in values
             }
         )
+
+
+@dataclass
+class OracleRegionsConfig:
+    min_points: int = 6  # a region needs this many visible points
+
+
+class OracleRegions:
+    """The visible points of each ground-truth region of the target (``regions=oracle``)."""
+
+    def __init__(self, config: OracleRegionsConfig) -> None:
+        self.config = config
+
+    def __call__(self, frame: CameraFrame) -> Regions | NoResult:
+        try:
+            return self._regions(frame)
+        except Exception as exc:  # never let an exception escape the stage
+            return NoResult(REGIONS_STAGE, "internal error", f"{type(exc).__name__}: {exc}")
+
+    def _regions(self, frame: CameraFrame) -> Regions | NoResult:
+        bad = check_frame(frame, REGIONS_STAGE)
+        if bad is not None:
+            return bad
+        truth = frame_truth(frame)
+        mask = truth.get("region_mask") if truth else None
+        if mask is None or np.shape(mask) != np.shape(frame.depth):
+            return NoResult(
+                REGIONS_STAGE, "no ground truth", "the frame carries no truth['region_mask']"
+            )
+        pts, pix = finite_cloud(frame, np.asarray(mask) > 0)
+        labels = np.asarray(mask)[pix[:, 0], pix[:, 1]].astype(np.int64)
+        return regions_from_labels(pts, labels, frame.extrinsics[:3, 3], self.config.min_points)

@@ -3,10 +3,12 @@
 Following the paper (Sec. IV-B), on the head camera's cloud:
 
 1. **Segment the target.**  With ``use_sim_mask`` the simulator's segmentation mask of the
-   target gives its pixels.  Otherwise the support plane is found by RANSAC (normal within
-   ``max_support_tilt_deg`` of up) and removed with everything below it, the rest is
-   voxel-down-sampled and split into Euclidean clusters, and the target is the cluster of
-   object size nearest the camera's optical axis (the head looks at the target).
+   target gives its pixels.  Otherwise, on every ``coarse_stride``-th pixel, the support plane
+   is found by RANSAC (normal within ``max_support_tilt_deg`` of up) and removed with
+   everything below it, the rest is voxel-down-sampled and split into Euclidean clusters, and
+   the target is the cluster of object size nearest the camera's optical axis (the head looks
+   at the target); its full-resolution points are those in the cluster's image box, above
+   the support and near the cluster.
 2. **Decompose into patches** (Katz & Tal 2003 style, on the point graph): a k-nearest-
    neighbour graph whose edge length mixes geodesic and angular distance
    ``δ·|p-q|/mean + (1-δ)·(1-n_p·n_q)/mean``; k-means gives ``k`` seeds, every point joins the
@@ -16,7 +18,10 @@ Following the paper (Sec. IV-B), on the head camera's cloud:
    (position in the object's canonical frame, normal, spread, local cross-section, object
    extents), trained on the catalogue models' ground-truth face labels rendered in SAPIEN
    (:mod:`graspaff_perception.train_regions`).
-4. Patches with one label form that :class:`Region`; its dominant plane's normal (outward,
+4. **Refine** (``refine=true``): every point gets its own label from its shape context and its
+   patch's SVM scores (:mod:`graspaff_perception.refine`), so boundaries may cut patches;
+   small disconnected pieces of a region join the region around them.
+5. Points with one label form that :class:`Region`; its dominant plane's normal (outward,
    towards the camera side) and centroid come along for ``extractGraspPose``.
 """
 
@@ -41,18 +46,22 @@ from graspaff_perception.geometry import (
     ransac_plane,
     voxel_downsample,
 )
+from graspaff_perception.refine import PointMlp, point_features
 from graspaff_perception.svm import RbfSvm
 
 STAGE = "regionsFromCloud"
 UP = np.array([0.0, 0.0, 1.0])
 MODEL_DIR = Path(__file__).resolve().parent / "models"
 DEFAULT_SVM = MODEL_DIR / "regions_svm.npz"
+DEFAULT_REFINER = MODEL_DIR / "regions_refine.npz"
 
 
 @dataclass
 class PatchesConfig:
     use_sim_mask: bool = True  # take the target's pixels from the segmentation mask
     model: str = ""  # SVM file (.npz); empty: the shipped models/regions_svm.npz
+    refine: bool = True  # point-wise labels from the refiner (else every point takes its patch's)
+    refiner: str = ""  # refiner file (.npz); empty: the shipped models/regions_refine.npz
     # segmentation without the mask
     support_threshold_m: float = 0.006
     max_support_tilt_deg: float = 20.0
@@ -71,10 +80,13 @@ class PatchesConfig:
     delta: float = 0.7  # weight of geodesic vs angular distance (Katz & Tal's δ)
     min_object_points: int = 40
     min_patch_points: int = 6
-    smooth_k: int = 8  # k-NN majority vote on the patch labels at full resolution (0: off)
+    smooth_k: int = 0  # k-NN majority vote on the labels at full resolution (0: off; the
+    # refiner's labels need none, a vote erases thin regions)
     clean_components: bool = True  # a region keeps its largest connected piece; strays join
     # the neighbouring region
     component_radius_m: float = 0.006  # neighbourhood radius of those pieces
+    component_min_share: float = 0.5  # pieces under this share of the largest are strays,
+    component_max_stray: float = 0.05  # if also under this share of all the object's points
     seed: int = 0
 
 
@@ -357,6 +369,16 @@ class Patches:
             self.svm, self.meta = RbfSvm.load(path)
         else:
             self.model_error = f"no region SVM at {path}; run `graspaff task=train_perception`"
+        self.refiner: PointMlp | None = None
+        if config.refine:
+            rpath = Path(config.refiner) if config.refiner else DEFAULT_REFINER
+            if rpath.exists():
+                self.refiner, _ = PointMlp.load(rpath)
+            else:
+                self.model_error = (
+                    f"no region refiner at {rpath}; run `graspaff task=train_perception "
+                    "task.cnn=false` or set regions.refine=false"
+                )
 
     def __call__(self, frame: CameraFrame) -> Regions | NoResult:
         try:
@@ -370,7 +392,7 @@ class Patches:
         bad = check_frame(frame, STAGE)
         if bad is not None:
             return bad, info
-        if self.svm is None:
+        if self.model_error:
             return NoResult(STAGE, "no model", self.model_error), info
         seg = segment_target(frame, self.config)
         if isinstance(seg, NoResult):
@@ -387,25 +409,22 @@ class Patches:
             votes = np.stack([(point_labels[nb] == r).sum(1) for r in (1, 2, 3)], 1)
             point_labels = np.argmax(votes, axis=1) + 1
         if self.config.clean_components:
-            point_labels = clean_components(pts, point_labels, self.config.component_radius_m)
+            point_labels = clean_components(
+                pts,
+                point_labels,
+                self.config.component_radius_m,
+                self.config.component_min_share,
+                self.config.component_max_stray,
+            )
         info["point_labels"] = point_labels
         eye = frame.extrinsics[:3, 3]
-        regions: dict[int, Region] = {}
-        for r in (1, 2, 3):
-            rp = pts[point_labels == r]
-            if len(rp) < self.config.min_patch_points:
-                continue
-            plane = pca_plane(rp)
-            normal = plane.normal if plane.normal @ (eye - plane.centroid) >= 0 else -plane.normal
-            regions[r] = Region(label=r, points=rp, normal=normal, centroid=plane.centroid)
-        if not regions:
-            return NoResult(STAGE, "no patches", "no region had enough points"), info
-        return Regions(regions), info
+        return regions_from_labels(pts, point_labels, eye, self.config.min_patch_points), info
 
     def label(
         self, pts: FloatArray, eye: FloatArray
     ) -> tuple[Decomposition, npt.NDArray[np.int64]]:
-        """Decompose the object's points and label each down-sampled point's patch."""
+        """Decompose the object's points and label each down-sampled point: its patch's SVM
+        label, or the refiner's from the point's features and its patch's SVM scores."""
         assert self.svm is not None
         dec = decompose(
             downsample(pts, self.config.max_points, self.config.seed),
@@ -413,15 +432,41 @@ class Patches:
             self.config,
             support_z=float(pts[:, 2].min()),
         )
-        pred = self.svm.predict(patch_features(dec))
-        return dec, pred[dec.patch]
+        scores = self.svm.decision(patch_features(dec))
+        if self.refiner is not None:
+            x = point_features(dec.points, dec.normals, dec.frame, dec.patch, scores)
+            return dec, self.refiner.predict(x)
+        return dec, self.svm.classes[np.argmax(scores, axis=1)][dec.patch]
+
+
+def regions_from_labels(
+    points: FloatArray, labels: npt.NDArray[np.int64], eye: FloatArray, min_points: int
+) -> Regions | NoResult:
+    """One :class:`Region` per label 1-3 with at least ``min_points`` points: its points, its
+    PCA plane's centroid and normal (turned towards the camera at ``eye``)."""
+    regions: dict[int, Region] = {}
+    for r in (1, 2, 3):
+        rp = points[labels == r]
+        if len(rp) < min_points:
+            continue
+        plane = pca_plane(rp)
+        normal = plane.normal if plane.normal @ (eye - plane.centroid) >= 0 else -plane.normal
+        regions[r] = Region(label=r, points=rp, normal=normal, centroid=plane.centroid)
+    if not regions:
+        return NoResult(STAGE, "no patches", "no region had enough points")
+    return Regions(regions)
 
 
 def clean_components(
-    points: FloatArray, labels: npt.NDArray[np.int64], radius: float, min_share: float = 0.5
+    points: FloatArray,
+    labels: npt.NDArray[np.int64],
+    radius: float,
+    min_share: float = 0.5,
+    max_stray: float = 1.0,
 ) -> npt.NDArray[np.int64]:
     """Relabel the small disconnected pieces of each region (less than ``min_share`` of that
-    region's largest piece) with the label most common among their neighbours."""
+    region's largest piece and less than ``max_stray`` of all the points) with the label most
+    common among their neighbours."""
     labels = labels.copy()
     tree = cKDTree(points)
     for r in (1, 2, 3):
@@ -433,7 +478,7 @@ def clean_components(
             continue
         big = len(comps[0])
         for c in comps[1:]:
-            if len(c) >= min_share * big:
+            if len(c) >= min_share * big or len(c) >= max_stray * len(points):
                 continue
             members = idx[c]
             nb = tree.query_ball_point(points[members], radius * 2)

@@ -16,9 +16,11 @@ def register_image_to_labels(register: Register) -> None:
 
 @hookimpl
 def register_regions_from_cloud(register: Register) -> None:
+    from graspaff_perception.oracle import OracleRegions, OracleRegionsConfig
     from graspaff_perception.patches import Patches, PatchesConfig
 
     register("patches", Patches, PatchesConfig)
+    register("oracle", OracleRegions, OracleRegionsConfig)
 
 
 @hookimpl

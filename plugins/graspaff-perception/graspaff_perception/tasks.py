@@ -67,13 +67,15 @@ def _progress(ctx: RunContext, description: str) -> Any:
 @dataclass
 class TrainPerceptionConfig:
     regions: bool = False  # retrain the region SVM (opt-in: the shipped one is better, see docs)
+    refine: bool = True  # train the regions' point-wise refiner (on the SVM in use)
     cnn: bool = True  # train the CNN
     region_instances: int = 10  # instances per class for the SVM
-    n_episodes: int = 600  # CNN: scene episodes (one new object instance each)
-    views: int = 3  # CNN: head-camera views per episode (rest posture, then jittered)
+    refine_instances: int = 10  # instances per class for the refiner (seeds 100..)
+    n_episodes: int = 1500  # CNN: scene episodes (one new object instance each)
+    views: int = 2  # CNN: head-camera views per episode (rest posture, then jittered)
     test_episodes: int = 210  # CNN: held-out episodes (unseen instances), one view each
     epochs: int = 32
-    width: int = 16
+    width: int = 24
     seed: int = 0
     threads: int = 2
     output: str = ""  # folder for the models; empty: the package's models/ (shipped)
@@ -87,6 +89,8 @@ class TrainPerception:
         import torch
 
         from graspaff_perception import cnn as cnn_mod
+        from graspaff_perception.patches import DEFAULT_SVM
+        from graspaff_perception.svm import RbfSvm
         from graspaff_perception.train_cnn import (
             DatasetSpec,
             TrainSettings,
@@ -97,7 +101,11 @@ class TrainPerception:
             save_model,
             train,
         )
-        from graspaff_perception.train_regions import save_region_svm, train_region_svm
+        from graspaff_perception.train_regions import (
+            save_region_svm,
+            train_region_refiner,
+            train_region_svm,
+        )
 
         c = self.config
         torch.set_num_threads(c.threads)
@@ -121,6 +129,25 @@ class TrainPerception:
                     "n_patches": res.n_patches,
                     "train_accuracy": res.train_accuracy,
                 }
+            if c.refine:
+                svm_path = out / "regions_svm.npz" if c.regions else DEFAULT_SVM
+                svm, _ = RbfSvm.load(svm_path)
+                t = bar.add_task("region refiner: render + points", total=None, info="")
+                ref = train_region_refiner(
+                    svm,
+                    n_instances=c.refine_instances,
+                    seed=100 + c.seed,
+                    progress=lambda i, n: bar.update(t, completed=i, total=n, info=""),
+                )
+                meta = {
+                    "n_instances": c.refine_instances,
+                    "seed": 100 + c.seed,
+                    "svm": str(svm_path.name),
+                }
+                meta |= {"n_views": ref.n_views, "n_points": ref.n_points}
+                meta["train_accuracy"] = ref.train_accuracy
+                ref.model.save(out / "regions_refine.npz", meta)
+                result["refine"] = meta
             if c.cnn:
                 train_spec = DatasetSpec(n_episodes=c.n_episodes, views=c.views, seed=c.seed)
                 test_spec = DatasetSpec(

@@ -42,7 +42,7 @@ from graspaff_perception.scene_data import Jitter, SceneRenderer, labelled_frame
 from graspaff_perception.svm import atomic_write_bytes, atomic_write_text
 
 Progress = Callable[[int, int], None]
-DATA_VERSION = "2"
+DATA_VERSION = "3"
 
 
 def cache_dir() -> Path:
@@ -192,7 +192,7 @@ def evaluate(
     data: dict[str, np.ndarray],
     batch: int = 256,
     crop: int = NET_CROP,
-    flip: bool = True,
+    flip: bool = False,
 ) -> dict[str, Any]:
     """Accuracy per attribute and confusion matrices (rows truth, columns prediction)."""
     preds: dict[str, list[np.ndarray]] = {a: [] for a in HEADS}

@@ -5,6 +5,9 @@ head-camera frames of the simulator's scenes (:mod:`graspaff_perception.scene_da
 the class's locations or any, the scene's seeded pose and distractors).
 Each view is decomposed into patches exactly as at run time, and each patch is labelled with
 the majority ground-truth region of its points (from the models' per-part region labels).
+The point-wise refiner (:mod:`graspaff_perception.refine`) is trained on views rendered the
+same way (its own instance seeds), every down-sampled point labelled with the ground-truth
+region of its nearest full-resolution point, the shipped SVM's patch scores as inputs.
 Evaluation uses unseen instance seeds (``10_000 + ...``) and reports d_h per shape context.
 """
 
@@ -34,6 +37,7 @@ from graspaff_perception.patches import (
     patch_features,
     segment_target,
 )
+from graspaff_perception.refine import PointMlp, fit_point_mlp, point_features
 from graspaff_perception.scene_data import LabelledFrame, SceneRenderer, labelled_frames, plan
 from graspaff_perception.svm import RbfSvm, fit_rbf_svm
 
@@ -76,6 +80,62 @@ def patch_dataset(lf: LabelledFrame, config: PatchesConfig) -> tuple[FloatArray,
         y[j] = int(np.argmax(counts)) if counts.sum() else 0
     keep = y > 0
     return feats[keep], y[keep]
+
+
+def point_dataset(
+    lf: LabelledFrame, config: PatchesConfig, svm: RbfSvm
+) -> tuple[FloatArray, np.ndarray] | None:
+    """Refiner features and ground-truth region of every down-sampled point of one view."""
+    seg = segment_target(lf.frame, config)
+    if isinstance(seg, NoResult):
+        return None
+    pts, pix = seg
+    truth = lf.region_mask[pix[:, 0], pix[:, 1]].astype(np.int64)
+    small = downsample(pts, config.max_points, config.seed)
+    dec = decompose(small, lf.frame.extrinsics[:3, 3], config, support_z=float(pts[:, 2].min()))
+    scores = svm.decision(patch_features(dec))
+    x = point_features(dec.points, dec.normals, dec.frame, dec.patch, scores)
+    _, near = cKDTree(pts).query(dec.points, k=1)
+    y = truth[near]
+    return x[y > 0], y[y > 0]
+
+
+@dataclass
+class RefinerTrainResult:
+    model: PointMlp
+    n_views: int
+    n_points: int
+    train_accuracy: float
+
+
+def train_region_refiner(
+    svm: RbfSvm,
+    n_instances: int = 10,
+    seed: int = 100,
+    config: PatchesConfig | None = None,
+    classes: Sequence[str] | None = None,
+    max_points: int = 200_000,
+    progress: Progress | None = None,
+) -> RefinerTrainResult:
+    """Render ``n_instances`` views per class (instance seeds ``seed..``), fit the refiner on
+    at most ``max_points`` of their points (a seeded random subset)."""
+    config = config or PatchesConfig()
+    classes = list(classes or load_catalogue())
+    xs, ys = [], []
+    total = n_instances * len(classes)
+    for k, lf in enumerate(views(classes, range(seed, seed + n_instances), seed)):
+        got = point_dataset(lf, config, svm)
+        if got is not None and len(got[1]):
+            xs.append(got[0])
+            ys.append(got[1])
+        if progress:
+            progress(k + 1, total)
+    x, y = np.concatenate(xs), np.concatenate(ys)
+    rng = np.random.default_rng(seed)
+    idx = rng.choice(len(x), min(len(x), max_points), replace=False)
+    model = fit_point_mlp(x[idx], y[idx], seed=seed)
+    acc = float((model.predict(x[idx]) == y[idx]).mean())
+    return RefinerTrainResult(model, len(xs), len(idx), acc)
 
 
 @dataclass

@@ -11,11 +11,16 @@ from graspaff_perception.cnn import (
     object_crop,
 )
 from graspaff_perception.frames import with_truth
-from graspaff_perception.oracle import OracleConfig, OraclePerception
+from graspaff_perception.oracle import (
+    OracleConfig,
+    OraclePerception,
+    OracleRegions,
+    OracleRegionsConfig,
+)
 from graspaff_perception.synthetic import blank_frame, box_scene_frame
 
 from graspaff.catalogue import VOCABULARY
-from graspaff.types import Labels, NoResult
+from graspaff.types import Labels, NoResult, Regions
 
 needs_weights = pytest.mark.skipif(not DEFAULT_WEIGHTS.exists(), reason="no shipped CNN weights")
 
@@ -71,4 +76,21 @@ def test_oracle_reads_the_frame_truth() -> None:
     assert isinstance(labels, Labels) and labels.top() == values
     assert set(labels.scores["shape"]) == set(VOCABULARY["shape"])
     missing = OraclePerception(OracleConfig())(base)
+    assert isinstance(missing, NoResult) and missing.reason == "no ground truth"
+
+
+def test_oracle_regions_are_the_truth_masks_points() -> None:
+    base = box_scene_frame()
+    target = base.segmentation == base.target_id
+    world = base.point_cloud()
+    z = np.zeros(base.depth.shape)
+    z[base.depth > 0] = world[:, 2]
+    mask = np.where(target, np.where(z > 0.06, 1, 2), 0).astype(np.int8)  # lid, then the body
+    regions = OracleRegions(OracleRegionsConfig())(with_truth(base, {"region_mask": mask}))
+    assert isinstance(regions, Regions) and set(regions.regions) == {1, 2}
+    lid = regions.regions[1]
+    assert len(lid.points) == int((mask == 1).sum())
+    assert lid.points[:, 2].min() > 0.06 - 1e-9
+    assert lid.normal[2] > 0.95  # mostly the top face: its plane faces up, to the camera
+    missing = OracleRegions(OracleRegionsConfig())(base)
     assert isinstance(missing, NoResult) and missing.reason == "no ground truth"

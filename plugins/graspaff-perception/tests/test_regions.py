@@ -124,3 +124,24 @@ def test_bad_inputs_give_typed_no_results() -> None:
 def test_missing_model_is_a_no_result(tmp_path) -> None:
     got = Patches(PatchesConfig(model=str(tmp_path / "none.npz")))(box_scene_frame())
     assert isinstance(got, NoResult) and got.reason == "no model"
+
+
+def test_clean_components_keeps_pieces_too_big_to_be_strays() -> None:
+    # a vessel seen from above: the body's outer wall and, across the rim, its inner wall
+    rng = np.random.default_rng(4)
+    outer = rng.uniform(0, 0.05, (400, 3)) * [1, 1, 0.1]
+    rim = rng.uniform(0, 0.05, (200, 3)) * [1, 1, 0.1] + [0.052, 0, 0]
+    inner = rng.uniform(0, 0.05, (100, 3)) * [1, 1, 0.1] + [0.104, 0, 0]
+    pts = np.vstack([outer, rim, inner])
+    labels = np.array([2] * 400 + [1] * 200 + [2] * 100)
+    strict = clean_components(pts, labels, 0.01)  # 100 < half of 400: relabelled
+    assert (strict[600:] == 1).all()
+    kept = clean_components(pts, labels, 0.01, max_stray=0.05)  # 100 of 700 is no stray
+    assert (kept == labels).all()
+
+
+def test_refiner_is_optional_and_a_missing_one_is_a_no_result(tmp_path) -> None:
+    plain = Patches(PatchesConfig(refine=False))(box_scene_frame())
+    assert isinstance(plain, Regions)
+    got = Patches(PatchesConfig(refiner=str(tmp_path / "none.npz")))(box_scene_frame())
+    assert isinstance(got, NoResult) and got.reason == "no model" and "refiner" in got.detail

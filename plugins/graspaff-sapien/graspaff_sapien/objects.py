@@ -676,19 +676,30 @@ def _book(rng, size):
 
 
 def _layers_x(
-    L: float, w: float, h: float, regions: tuple[int, int, int], fr: tuple[float, float, float]
+    L: float,
+    w: float,
+    h: float,
+    regions: tuple[int, int, int],
+    fr: tuple[float, float, float],
+    heights: tuple[float, float, float] = (1.0, 1.0, 1.0),
 ) -> list[Part]:
+
+    def layer(k: float) -> Callable[[float, float], trimesh.Trimesh]:
+        return lambda a, b: box([b - a, w, h * k], [(a + b) / 2, 0, h * k / 2])
+
     return _three_along_x(
         tuple(f * L for f in fr),  # type: ignore[arg-type]
-        tuple(lambda a, b: box([b - a, w, h], [(a + b) / 2, 0, h / 2]) for _ in range(3)),
+        tuple(layer(k) for k in heights),
         regions,
     )
 
 
 @builder("sponge", fill=0.08)
 def _sponge(rng, size):
+    # the scrub side (region 1) is a thinner, denser pad: the block is not symmetric end to end
     L, w, h = _jit(rng, size[0]), min(_jit(rng, size[1]), 0.075), _jit(rng, size[2])
-    return _layers_x(L, w, h, (3, 2, 1), (0.33, 0.34, 0.33)), {"length": L, "width": w, "height": h}
+    parts = _layers_x(L, w, h, (3, 2, 1), (0.33, 0.34, 0.33), heights=(1.0, 1.0, 0.75))
+    return parts, {"length": L, "width": w, "height": h}
 
 
 @builder("towel", fill=0.3)
@@ -742,6 +753,10 @@ def _mouse(rng, size):
     L, w, h = _jit(rng, size[0]), _jit(rng, size[1]), _jit(rng, size[2])
     s = clip_convex(ellipsoid([L / 2, w / 2, h], [0, 0, 0], 3), [0, 0, 0.002], [0, 0, 1])
     s.apply_translation([0, 0, -0.002])
+    # the palm hump sits towards the back (-x): shear the dome, the base stays put
+    shear = np.eye(4)
+    shear[0, 2] = -0.15 * L / h
+    s.apply_transform(shear)
     lo, hi = slice_z(s, [0.45 * h])
     front = clip_convex(hi, [0.1 * L, 0, 0], [1, 0, 0])
     back = clip_convex(hi, [0.1 * L, 0, 0], [-1, 0, 0])
@@ -836,12 +851,17 @@ def build_object(
 
 
 def _bumps(parts: list[Part], rng: np.random.Generator, n: int = 24) -> list[Part]:
-    """Small visual-only hemispheres scattered on the upper surface (the 'bumpy' texture)."""
-    mesh: Any = trimesh.util.concatenate([p.mesh for p in parts if not p.visual_only])
+    """Small visual-only hemispheres scattered on the upper surface (the 'bumpy' texture), each
+    in the grasp region of the part it sits on."""
+    solid = [p for p in parts if not p.visual_only]
+    mesh: Any = trimesh.util.concatenate([p.mesh for p in solid])
+    face_region = np.concatenate([np.full(len(p.mesh.faces), p.region) for p in solid])
     pts, faces = trimesh.sample.sample_surface(mesh, n * 3, seed=int(rng.integers(1 << 30)))
     normals = mesh.face_normals[faces]
     keep = normals[:, 2] > -0.2
     out = []
-    for p, nrm in list(zip(pts[keep], normals[keep], strict=True))[:n]:
-        out.append(Part(ellipsoid([0.003] * 3, p + 0.0005 * nrm, 1), 2, visual_only=True))
+    for p, nrm, region in list(
+        zip(pts[keep], normals[keep], face_region[faces][keep], strict=True)
+    )[:n]:
+        out.append(Part(ellipsoid([0.003] * 3, p + 0.0005 * nrm, 1), int(region), visual_only=True))
     return out

@@ -150,6 +150,22 @@ def test_objects_have_regions_and_mass():
         build_object("unicorn", 0)
 
 
+def test_region_labels_are_observable_from_shape():
+    """Regions must be tellable from the geometry: no object is symmetric end to end across
+    regions, and a bump takes the region of the surface it sits on."""
+    for seed in range(3):
+        sponge = {p.region: p.mesh.bounds for p in build_object("sponge", seed).parts}
+        assert sponge[1][1][2] < 0.9 * sponge[3][1][2]  # the scrub pad is the thinner end
+        mouse = build_object("mouse", seed)
+        top = max((p for p in mouse.parts if not p.visual_only), key=lambda p: p.mesh.bounds[1][2])
+        assert top.region == 2  # the hump is the shell, at the back
+    bumpy = build_object("ball", 0, texture="bumpy")
+    for bump in (p for p in bumpy.parts if p.visual_only):
+        centre = bump.mesh.centroid
+        nearest = bumpy.region_of_points(centre[None])[0]
+        assert bump.region == nearest
+
+
 @pytest.mark.slow
 def test_top_grasp_lifts(kitchen):
     _, pose, result = _grasp(kitchen, "knife", 3)

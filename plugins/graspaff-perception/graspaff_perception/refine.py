@@ -1,0 +1,152 @@
+"""Point-wise refinement of the patch labels (``regions=patches``, ``refine=true``).
+
+The patch SVM labels whole patches, so a patch that straddles two regions puts all its
+points on one side of the boundary.  The refiner gives every down-sampled point its own label
+from the point's shape context in the object's canonical frame (position, normal, the height
+and width profile at its place along the object, the object's extents) and the SVM decision
+values of its patch, with a small multi-layer perceptron.  It is trained with scikit-learn on
+the same rendered, ground-truth-labelled views as the SVM and stored as plain arrays (``.npz``,
+``allow_pickle=False``), evaluated in numpy.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from graspaff.types import FloatArray
+from graspaff_perception.svm import atomic_write_bytes
+
+N_POINT_FEATURES = 16
+
+
+def point_features(
+    points: FloatArray,
+    normals: FloatArray,
+    frame: FloatArray,
+    patch: npt.NDArray[np.int64],
+    patch_scores: FloatArray,
+) -> FloatArray:
+    """Per point: its shape context (``N_POINT_FEATURES`` columns), then the SVM decision
+    values of its patch."""
+    local = (points - frame[:3, 3]) @ frame[:3, :3]  # (u, v, h)
+    nloc = normals @ frame[:3, :3]
+    lo, hi = local.min(axis=0), local.max(axis=0)
+    ext = np.maximum(hi - lo, 1e-3)
+    half_u = max(abs(lo[0]), abs(hi[0]), 1e-3)
+    half_v = max(abs(lo[1]), abs(hi[1]), 1e-3)
+    height = max(hi[2], 1e-3)
+    radial = np.linalg.norm(local[:, :2], axis=1)
+    rdir = local[:, :2] / np.maximum(radial, 1e-9)[:, None]
+    bins = np.clip(((local[:, 0] - lo[0]) / ext[0] * 10).astype(np.int64), 0, 9)
+    prof_h = np.zeros(10)
+    np.maximum.at(prof_h, bins, local[:, 2])
+    v_lo, v_hi = np.full(10, np.inf), np.full(10, -np.inf)
+    np.minimum.at(v_lo, bins, local[:, 1])
+    np.maximum.at(v_hi, bins, local[:, 1])
+    prof_w = np.where(np.isfinite(v_lo), v_hi - v_lo, 0.0)
+    shape = np.array([ext[0], ext[1], ext[2], ext[2] / ext[0], ext[1] / ext[0]])
+    own = np.column_stack(
+        [
+            local[:, 0] / half_u,
+            (local[:, 0] - lo[0]) / ext[0],
+            np.abs(local[:, 1]) / half_v,
+            local[:, 2] / height,
+            radial / max(float(radial.max()), 1e-3),
+            nloc[:, 2],
+            nloc[:, 0],
+            np.abs(nloc[:, 1]),
+            np.einsum("ij,ij->i", nloc[:, :2], rdir),
+            prof_h[bins] / height,
+            prof_w[bins] / ext[1],
+            np.broadcast_to(shape, (len(local), len(shape))),
+        ]
+    )
+    return np.hstack([own, patch_scores[patch]])
+
+
+@dataclass(frozen=True)
+class PointMlp:
+    """A ReLU multi-layer perceptron over standardised features; softmax-free argmax."""
+
+    classes: npt.NDArray[np.int64]
+    mean: FloatArray
+    scale: FloatArray
+    weights: tuple[FloatArray, ...]
+    biases: tuple[FloatArray, ...]
+
+    def predict(self, x: FloatArray) -> npt.NDArray[np.int64]:
+        h = (np.asarray(x, dtype=np.float64) - self.mean) / self.scale
+        for k, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
+            h = h @ w + b
+            if k < len(self.weights) - 1:
+                h = np.maximum(h, 0.0)
+        return self.classes[np.argmax(h, axis=1)]
+
+    def save(self, path: Path, meta: dict[str, Any] | None = None) -> None:
+        arrays: dict[str, np.ndarray] = {
+            "classes": self.classes,
+            "mean": self.mean,
+            "scale": self.scale,
+            "meta": np.frombuffer(json.dumps(meta or {}).encode(), dtype=np.uint8),
+        }
+        for k, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
+            arrays[f"w_{k}"], arrays[f"b_{k}"] = w, b
+        buf = io.BytesIO()
+        np.savez_compressed(buf, **arrays)  # type: ignore[arg-type]
+        atomic_write_bytes(path, buf.getvalue())
+
+    @classmethod
+    def load(cls, path: Path) -> tuple[PointMlp, dict[str, Any]]:
+        with np.load(path, allow_pickle=False) as f:
+            n = sum(1 for k in f.files if k.startswith("w_"))
+            model = cls(
+                classes=f["classes"],
+                mean=f["mean"],
+                scale=f["scale"],
+                weights=tuple(f[f"w_{k}"] for k in range(n)),
+                biases=tuple(f[f"b_{k}"] for k in range(n)),
+            )
+            meta = json.loads(bytes(f["meta"]).decode() or "{}")
+        return model, meta
+
+
+def fit_point_mlp(
+    x: FloatArray,
+    y: npt.NDArray[np.int64],
+    hidden: tuple[int, ...] = (128, 128, 64),
+    seed: int = 0,
+    max_iter: int = 80,
+    batch_size: int = 512,
+) -> PointMlp:
+    """Train with scikit-learn (Adam, early stopping on a 10 % split) and keep the arrays."""
+    import warnings
+
+    from sklearn.exceptions import ConvergenceWarning
+    from sklearn.neural_network import MLPClassifier
+
+    mean, scale = x.mean(axis=0), x.std(axis=0) + 1e-9
+    clf = MLPClassifier(
+        hidden,
+        alpha=1e-4,
+        batch_size=min(batch_size, max(1, len(x) * 9 // 10)),  # early stopping keeps 90 %
+        max_iter=max_iter,
+        early_stopping=True,
+        random_state=seed,
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        clf.fit((x - mean) / scale, y)
+    return PointMlp(
+        classes=np.asarray(clf.classes_, np.int64),
+        mean=mean,
+        scale=scale,
+        weights=tuple(np.asarray(w) for w in clf.coefs_),
+        biases=tuple(np.asarray(b) for b in clf.intercepts_),
+    )

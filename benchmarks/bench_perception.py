@@ -55,6 +55,12 @@ def summary(ms: list[float]) -> dict[str, float]:
     }
 
 
+def against(ms: list[float], target_ms: float) -> dict[str, float]:
+    """The summary, the target and the ratio median / target (below 1 meets it)."""
+    out = summary(ms)
+    return {**out, "target_ms": target_ms, "ratio": round(out["median_ms"] / target_ms, 2)}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=10)
@@ -112,12 +118,11 @@ def main() -> None:
                 pose_ms += timed(partial(pose, region, f), args.repeats)
                 n_poses += 1
                 n_pose_ok += isinstance(pose(region, f), GripperPose)
-    res["cnn_per_image"] = {**summary(cnn_ms), "target_ms": 20}
-    res["regions_per_object_mask"] = {**summary(reg_ms), "target_ms": 200}
-    res["regions_per_object_no_mask"] = {**summary(reg_nomask_ms), "target_ms": 200}
+    res["cnn_per_image"] = against(cnn_ms, 20)
+    res["regions_per_object_mask"] = against(reg_ms, 200)
+    res["regions_per_object_no_mask"] = against(reg_nomask_ms, 200)
     res["grasp_pose_per_region"] = {
-        **summary(pose_ms),
-        "target_ms": 10,
+        **against(pose_ms, 10),
         "poses": n_pose_ok,
         "regions": n_poses,
     }

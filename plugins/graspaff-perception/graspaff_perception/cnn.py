@@ -203,10 +203,13 @@ class CnnPerception:
         self.model: AttributeNet | None = None
         self.card: dict[str, Any] = {}
         self.error = ""
-        if path.exists():
-            self.model, self.card = load_model(path, config.width)
-        else:
+        if not path.exists():
             self.error = f"no CNN weights at {path}; run `graspaff task=train_perception`"
+            return
+        try:
+            self.model, self.card = load_model(path, config.width)
+        except Exception as exc:  # unreadable weights or card, or another architecture
+            self.error = f"unusable CNN weights {path}: {type(exc).__name__}: {exc}"
 
     def __call__(self, frame: CameraFrame) -> Labels | NoResult:
         try:

@@ -27,6 +27,7 @@ Following the paper (Sec. IV-B), on the head camera's cloud:
 
 from __future__ import annotations
 
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -46,7 +47,7 @@ from graspaff_perception.geometry import (
     ransac_plane,
     voxel_downsample,
 )
-from graspaff_perception.refine import PointMlp, point_features
+from graspaff_perception.refine import N_POINT_FEATURES, PointMlp, point_features
 from graspaff_perception.svm import RbfSvm
 
 STAGE = "regionsFromCloud"
@@ -362,23 +363,41 @@ class Patches:
 
     def __init__(self, config: PatchesConfig) -> None:
         self.config = config
-        path = Path(config.model) if config.model else DEFAULT_SVM
         self.svm: RbfSvm | None = None
-        self.model_error = ""
-        if path.exists():
-            self.svm, self.meta = RbfSvm.load(path)
-        else:
-            self.model_error = f"no region SVM at {path}; run `graspaff task=train_perception`"
         self.refiner: PointMlp | None = None
-        if config.refine:
-            rpath = Path(config.refiner) if config.refiner else DEFAULT_REFINER
-            if rpath.exists():
-                self.refiner, _ = PointMlp.load(rpath)
-            else:
-                self.model_error = (
-                    f"no region refiner at {rpath}; run `graspaff task=train_perception "
-                    "task.cnn=false` or set regions.refine=false"
-                )
+        self.model_error = ""  # why the stage cannot run (missing or unusable model files)
+        path = Path(config.model) if config.model else DEFAULT_SVM
+        if not path.exists():
+            self.model_error = f"no region SVM at {path}; run `graspaff task=train_perception`"
+            return
+        try:
+            self.svm, self.meta = RbfSvm.load(path)
+        except (OSError, ValueError, KeyError, zipfile.BadZipFile) as exc:
+            self.model_error = f"unreadable region SVM {path}: {type(exc).__name__}: {exc}"
+            return
+        if not config.refine:
+            return
+        rpath = Path(config.refiner) if config.refiner else DEFAULT_REFINER
+        if not rpath.exists():
+            self.model_error = (
+                f"no region refiner at {rpath}; run `graspaff task=train_perception "
+                "task.cnn=false` or set regions.refine=false"
+            )
+            return
+        try:
+            self.refiner, _ = PointMlp.load(rpath)
+        except (OSError, ValueError, KeyError, zipfile.BadZipFile) as exc:
+            self.model_error = f"unreadable region refiner {rpath}: {type(exc).__name__}: {exc}"
+            return
+        expected = N_POINT_FEATURES + len(self.svm.classes)
+        if self.refiner.mean.shape != (expected,):
+            self.model_error = (
+                f"region refiner {rpath} takes {self.refiner.mean.shape[0]} features, expected "
+                f"{expected} ({N_POINT_FEATURES} per point + {len(self.svm.classes)} SVM "
+                f"scores of {path.name}); retrain it with `graspaff task=train_perception "
+                "task.cnn=false`"
+            )
+            self.refiner = None
 
     def __call__(self, frame: CameraFrame) -> Regions | NoResult:
         try:

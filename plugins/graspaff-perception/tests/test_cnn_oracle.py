@@ -94,3 +94,10 @@ def test_oracle_regions_are_the_truth_masks_points() -> None:
     assert lid.normal[2] > 0.95  # mostly the top face: its plane faces up, to the camera
     missing = OracleRegions(OracleRegionsConfig())(base)
     assert isinstance(missing, NoResult) and missing.reason == "no ground truth"
+
+
+def test_cnn_with_unusable_weights_is_a_no_result(tmp_path) -> None:
+    broken = tmp_path / "cnn.pt"
+    broken.write_bytes(b"not a state dict")
+    got = CnnPerception(CnnConfig(weights=str(broken)))(box_scene_frame())
+    assert isinstance(got, NoResult) and got.reason == "no model" and str(broken) in got.detail

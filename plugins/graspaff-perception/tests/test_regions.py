@@ -145,3 +145,17 @@ def test_refiner_is_optional_and_a_missing_one_is_a_no_result(tmp_path) -> None:
     assert isinstance(plain, Regions)
     got = Patches(PatchesConfig(refiner=str(tmp_path / "none.npz")))(box_scene_frame())
     assert isinstance(got, NoResult) and got.reason == "no model" and "refiner" in got.detail
+
+
+def test_unusable_model_files_are_named_in_the_no_result(tmp_path) -> None:
+    from graspaff_perception.refine import fit_point_mlp
+
+    broken = tmp_path / "broken.npz"
+    broken.write_bytes(b"not a zip archive")
+    got = Patches(PatchesConfig(refiner=str(broken)))(box_scene_frame())
+    assert isinstance(got, NoResult) and got.reason == "no model" and str(broken) in got.detail
+    rng = np.random.default_rng(0)
+    other = tmp_path / "other.npz"  # a refiner fitted on 4 features: the SVM gives 19
+    fit_point_mlp(rng.normal(size=(60, 4)), np.repeat([1, 2, 3], 20), (4,), max_iter=5).save(other)
+    got = Patches(PatchesConfig(refiner=str(other)))(box_scene_frame())
+    assert isinstance(got, NoResult) and "takes 4 features, expected 19" in got.detail

@@ -72,6 +72,7 @@ class DominantPlaneConfig:
     rim_depth_m: float = 0.012  # rim pinches close this far below the rim's top
     rim_max_height_m: float = 0.04  # a ring patch taller than this is a wall, not a rim
     directions: int = 12  # horizontal closing directions scanned for top grasps
+    round_band_m: float = 0.006  # patch points this close to the pads' height: round section?
     seed: int = 0
 
 
@@ -336,10 +337,16 @@ class DominantPlane:
         if d @ np.array([-to_obj[1], to_obj[0], 0.0]) < 0:  # a consistent sign
             d = -d
             mid = -mid
+        centre = np.array([centroid[0], centroid[1], 0.0]) + d * mid
+        round_ = _round_section(pts[np.abs(pts[:, 2] - z_tool) <= c.round_band_m], limit)
+        if round_ is not None and np.linalg.norm(round_[0] - centroid[:2]) <= round_[1]:
+            # a round section seen from one side (a ball's band, a can's wall): the chord
+            # through the visible patch's centroid misses the axis; close across the diameter
+            centre, w = np.append(round_[0], 0.0), 2.0 * round_[1]
         z = z_tool
         if scene.support_z is not None:
             z = max(z, scene.support_z + self._reach(w) + c.finger_clearance_m)
-        pos = np.array([centroid[0], centroid[1], z]) + d * mid
+        pos = np.array([centre[0], centre[1], z])
         return self._pose_out(pos, self._frame(-self.up, d), max(w, c.min_width_m))
 
     def _side(
@@ -367,3 +374,31 @@ class DominantPlane:
         tilt = c.side_tilt_rad
         approach = to_obj * np.cos(tilt) - self.up * np.sin(tilt)
         return self._pose_out(pos, self._frame(approach, closing), max(w, c.min_width_m))
+
+
+def _round_section(
+    pts: FloatArray, max_diameter: float, min_radius: float = 0.015
+) -> tuple[FloatArray, float] | None:
+    """Centre (x, y) and radius of a circle through the points' horizontal positions, when
+    they lie on one (an arc of at least 90°, residual under 4 % of the radius) of diameter at
+    most ``max_diameter``; None otherwise."""
+    if len(pts) < 12:
+        return None
+    xy = pts[:, :2]
+    a = np.column_stack([xy, np.ones(len(xy))])
+    sol, *_ = np.linalg.lstsq(a, (xy**2).sum(axis=1), rcond=None)
+    centre = sol[:2] / 2.0
+    r2 = float(sol[2] + centre @ centre)
+    if r2 <= 0:
+        return None
+    radius = float(np.sqrt(r2))
+    dist = np.linalg.norm(xy - centre, axis=1)
+    if not (min_radius <= radius <= max_diameter / 2):
+        return None
+    if float(np.sqrt(np.mean((dist - radius) ** 2))) > 0.04 * radius:
+        return None
+    ang = np.sort(np.arctan2(xy[:, 1] - centre[1], xy[:, 0] - centre[0]))
+    gaps = np.diff(np.append(ang, ang[0] + 2 * np.pi))
+    if 2 * np.pi - float(gaps.max()) < np.pi / 2:  # the arc the points cover
+        return None
+    return centre, radius

@@ -161,3 +161,18 @@ def test_wide_low_patch_gets_no_side_grasp_into_the_support() -> None:
     out = DominantPlane(DominantPlaneConfig())(Region(1, top), frame)
     assert isinstance(out, NoResult) and out.reason == "patch too wide"
     assert "into the support" in out.detail
+
+
+def test_round_sections_are_told_from_corners() -> None:
+    from graspaff_perception.grasp_pose import _round_section
+
+    ang = np.linspace(-0.2, np.pi + 0.2, 60)  # the near half of a 7 cm ball's equator
+    arc = np.column_stack([0.3 + 0.035 * np.cos(ang), 0.1 + 0.035 * np.sin(ang), np.zeros(60)])
+    got = _round_section(arc, 0.085)
+    assert got is not None
+    np.testing.assert_allclose(got[0], [0.3, 0.1], atol=1e-6)
+    assert got[1] == pytest.approx(0.035, abs=1e-6)
+    t = np.linspace(0, 0.05, 30)  # a box corner seen from outside: two perpendicular faces
+    corner = np.vstack([np.column_stack([t, 0 * t, 0 * t]), np.column_stack([0 * t, t, 0 * t])])
+    assert _round_section(corner, 0.085) is None
+    assert _round_section(arc * [3, 3, 1], 0.085) is None  # too wide for the gripper

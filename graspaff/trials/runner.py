@@ -35,7 +35,7 @@ from graspaff.pipeline import Outcome, Stages, build_stages, run_algorithm1
 from graspaff.registry import ConfigError, Registries
 from graspaff.trials.plan import TrialSpec, shape_context
 from graspaff.trials.store import RECORD_VERSION, TrialStore
-from graspaff.types import GraspAffordance, Labels, Regions
+from graspaff.types import ATTRIBUTES, GraspAffordance, Labels, Regions
 
 #: d_h below which the chosen region counts as the region the gripper closed on.
 DH_SUCCESS = 0.2
@@ -55,7 +55,7 @@ def features_of(name: str) -> list[str]:
     if path.exists():
         data = yaml.safe_load(path.read_text())
         return [str(a) for a in data["attributes"]]
-    if "+" in name or name in ("shape", "material", "texture", "category", "location"):
+    if "+" in name or name in ATTRIBUTES:
         return name.split("+")
     raise ConfigError(f"trials.compare: unknown feature set {name!r} (conf/features/{name}.yaml)")
 

@@ -98,7 +98,7 @@ class AttributeNet(nn.Module):
         return out
 
     def scores(
-        self, crop: torch.Tensor, scene: torch.Tensor, flip: bool = True
+        self, crop: torch.Tensor, scene: torch.Tensor, flip: bool = False
     ) -> dict[str, torch.Tensor]:
         """Softmax per head; with ``flip`` averaged over the crop and its mirror image."""
         out = {a: torch.softmax(v, dim=1) for a, v in self(crop, scene).items()}

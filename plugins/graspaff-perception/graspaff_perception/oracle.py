@@ -68,10 +68,13 @@ class OracleRegions:
             return bad
         truth = frame_truth(frame)
         mask = truth.get("region_mask") if truth else None
-        if mask is None or np.shape(mask) != np.shape(frame.depth):
+        if mask is None:
             return NoResult(
                 REGIONS_STAGE, "no ground truth", "the frame carries no truth['region_mask']"
             )
+        if np.shape(mask) != np.shape(frame.depth):
+            detail = f"truth['region_mask'] has shape {np.shape(mask)}, depth {frame.depth.shape}"
+            return NoResult(REGIONS_STAGE, "no ground truth", detail)
         pts, pix = finite_cloud(frame, np.asarray(mask) > 0)
         labels = np.asarray(mask)[pix[:, 0], pix[:, 1]].astype(np.int64)
         return regions_from_labels(pts, labels, frame.extrinsics[:3, 3], self.config.min_points)

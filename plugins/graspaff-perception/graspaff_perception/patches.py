@@ -47,7 +47,7 @@ from graspaff_perception.geometry import (
     ransac_plane,
     voxel_downsample,
 )
-from graspaff_perception.refine import N_POINT_FEATURES, PointMlp, point_features
+from graspaff_perception.refine import PointMlp
 from graspaff_perception.svm import RbfSvm
 
 STAGE = "regionsFromCloud"
@@ -296,26 +296,61 @@ def decompose(
 N_FEATURES = 24
 
 
-def patch_features(dec: Decomposition) -> FloatArray:
-    """Shape-context features of every patch (rows in patch-index order)."""
+@dataclass(frozen=True)
+class ShapeContext:
+    """A decomposition seen in its canonical frame: what patch and point features share."""
+
+    local: FloatArray  # (N, 3) points as (u, v, h)
+    normals: FloatArray  # (N, 3) normals in the same frame
+    lo: FloatArray  # (3,) lower corner of the points' box
+    ext: FloatArray  # (3,) its extents (at least 1 mm)
+    half_u: float  # largest |u|, |v|
+    half_v: float
+    height: float  # largest h
+    radial: FloatArray  # (N,) distance from the vertical axis
+    rmax: float
+    bins: npt.NDArray[np.int64]  # (N,) tenth along u of every point
+    prof_h: FloatArray  # (10,) highest h per tenth (0 for an empty one)
+    prof_w: FloatArray  # (10,) extent along v per tenth
+
+
+def shape_context(dec: Decomposition) -> ShapeContext:
     m = dec.frame
-    local = (dec.points - m[:3, 3]) @ m[:3, :3]  # (u, v, h)
-    nloc = dec.normals @ m[:3, :3]
+    local = (dec.points - m[:3, 3]) @ m[:3, :3]
     lo, hi = local.min(axis=0), local.max(axis=0)
     ext = np.maximum(hi - lo, 1e-3)
-    half_u = max(abs(lo[0]), abs(hi[0]), 1e-3)
-    half_v = max(abs(lo[1]), abs(hi[1]), 1e-3)
-    height = max(hi[2], 1e-3)
     radial = np.linalg.norm(local[:, :2], axis=1)
-    rmax = max(radial.max(), 1e-3)
+    bins = np.clip(((local[:, 0] - lo[0]) / ext[0] * 10).astype(np.int64), 0, 9)
+    h_hi, v_lo, v_hi = np.full(10, -np.inf), np.full(10, np.inf), np.full(10, -np.inf)
+    np.maximum.at(h_hi, bins, local[:, 2])
+    np.minimum.at(v_lo, bins, local[:, 1])
+    np.maximum.at(v_hi, bins, local[:, 1])
+    filled = np.isfinite(h_hi)
+    return ShapeContext(
+        local=local,
+        normals=dec.normals @ m[:3, :3],
+        lo=lo,
+        ext=ext,
+        half_u=max(abs(lo[0]), abs(hi[0]), 1e-3),
+        half_v=max(abs(lo[1]), abs(hi[1]), 1e-3),
+        height=max(hi[2], 1e-3),
+        radial=radial,
+        rmax=max(float(radial.max()), 1e-3),
+        bins=bins,
+        prof_h=np.where(filled, h_hi, 0.0),
+        prof_w=np.where(filled, v_hi - v_lo, 0.0),
+    )
+
+
+def patch_features(dec: Decomposition) -> FloatArray:
+    """Shape-context features of every patch (rows in patch-index order)."""
+    sc = shape_context(dec)
+    local, nloc, lo, ext = sc.local, sc.normals, sc.lo, sc.ext
+    half_u, half_v, height, rmax = sc.half_u, sc.half_v, sc.height, sc.rmax
+    prof_h, prof_w = sc.prof_h, sc.prof_w
     diag = float(np.linalg.norm(ext))
     n_patches = int(dec.patch.max()) + 1
     feats = np.zeros((n_patches, N_FEATURES))
-    bins = np.clip(((local[:, 0] - lo[0]) / ext[0] * 10).astype(int), 0, 9)
-    prof_h = np.array([local[bins == b, 2].max() if np.any(bins == b) else 0.0 for b in range(10)])
-    prof_w = np.array(
-        [np.ptp(local[bins == b, 1]) if np.sum(bins == b) > 1 else 0.0 for b in range(10)]
-    )
     for j in range(n_patches):
         sel = dec.patch == j
         p, n = local[sel], nloc[sel]
@@ -353,6 +388,37 @@ def patch_features(dec: Decomposition) -> FloatArray:
             (p[:, 2].max()) / height,
         ]
     return feats
+
+
+N_POINT_FEATURES = 16
+
+
+def point_features(dec: Decomposition, patch_scores: FloatArray) -> FloatArray:
+    """Per down-sampled point: its shape context (``N_POINT_FEATURES`` columns: position
+    along / across / up, radial distance, normal, the height and width profile at its place
+    along the object, the object's extents), then the SVM decision values of its patch."""
+    sc = shape_context(dec)
+    local, nloc = sc.local, sc.normals
+    rdir = local[:, :2] / np.maximum(sc.radial, 1e-9)[:, None]
+    ext = sc.ext
+    shape = np.array([ext[0], ext[1], ext[2], ext[2] / ext[0], ext[1] / ext[0]])
+    own = np.column_stack(
+        [
+            local[:, 0] / sc.half_u,
+            (local[:, 0] - sc.lo[0]) / ext[0],
+            np.abs(local[:, 1]) / sc.half_v,
+            local[:, 2] / sc.height,
+            sc.radial / sc.rmax,
+            nloc[:, 2],
+            nloc[:, 0],
+            np.abs(nloc[:, 1]),
+            np.einsum("ij,ij->i", nloc[:, :2], rdir),
+            sc.prof_h[sc.bins] / sc.height,
+            sc.prof_w[sc.bins] / ext[1],
+            np.broadcast_to(shape, (len(local), len(shape))),
+        ]
+    )
+    return np.hstack([own, patch_scores[dec.patch]])
 
 
 # -- the stage ------------------------------------------------------------------------------
@@ -453,7 +519,7 @@ class Patches:
         )
         scores = self.svm.decision(patch_features(dec))
         if self.refiner is not None:
-            x = point_features(dec.points, dec.normals, dec.frame, dec.patch, scores)
+            x = point_features(dec, scores)
             return dec, self.refiner.predict(x)
         return dec, self.svm.classes[np.argmax(scores, axis=1)][dec.patch]
 

@@ -2,11 +2,10 @@
 
 The patch SVM labels whole patches, so a patch that straddles two regions puts all its
 points on one side of the boundary.  The refiner gives every down-sampled point its own label
-from the point's shape context in the object's canonical frame (position, normal, the height
-and width profile at its place along the object, the object's extents) and the SVM decision
-values of its patch, with a small multi-layer perceptron.  It is trained with scikit-learn on
-the same rendered, ground-truth-labelled views as the SVM and stored as plain arrays (``.npz``,
-``allow_pickle=False``), evaluated in numpy.
+from the point's shape context and the SVM decision values of its patch
+(:func:`graspaff_perception.patches.point_features`), with a small multi-layer perceptron.
+It is trained with scikit-learn on the same rendered, ground-truth-labelled views as the SVM
+and stored as plain arrays (``.npz``, ``allow_pickle=False``), evaluated in numpy.
 """
 
 from __future__ import annotations
@@ -22,53 +21,6 @@ import numpy.typing as npt
 
 from graspaff.types import FloatArray
 from graspaff_perception.svm import atomic_write_bytes
-
-N_POINT_FEATURES = 16
-
-
-def point_features(
-    points: FloatArray,
-    normals: FloatArray,
-    frame: FloatArray,
-    patch: npt.NDArray[np.int64],
-    patch_scores: FloatArray,
-) -> FloatArray:
-    """Per point: its shape context (``N_POINT_FEATURES`` columns), then the SVM decision
-    values of its patch."""
-    local = (points - frame[:3, 3]) @ frame[:3, :3]  # (u, v, h)
-    nloc = normals @ frame[:3, :3]
-    lo, hi = local.min(axis=0), local.max(axis=0)
-    ext = np.maximum(hi - lo, 1e-3)
-    half_u = max(abs(lo[0]), abs(hi[0]), 1e-3)
-    half_v = max(abs(lo[1]), abs(hi[1]), 1e-3)
-    height = max(hi[2], 1e-3)
-    radial = np.linalg.norm(local[:, :2], axis=1)
-    rdir = local[:, :2] / np.maximum(radial, 1e-9)[:, None]
-    bins = np.clip(((local[:, 0] - lo[0]) / ext[0] * 10).astype(np.int64), 0, 9)
-    prof_h = np.zeros(10)
-    np.maximum.at(prof_h, bins, local[:, 2])
-    v_lo, v_hi = np.full(10, np.inf), np.full(10, -np.inf)
-    np.minimum.at(v_lo, bins, local[:, 1])
-    np.maximum.at(v_hi, bins, local[:, 1])
-    prof_w = np.where(np.isfinite(v_lo), v_hi - v_lo, 0.0)
-    shape = np.array([ext[0], ext[1], ext[2], ext[2] / ext[0], ext[1] / ext[0]])
-    own = np.column_stack(
-        [
-            local[:, 0] / half_u,
-            (local[:, 0] - lo[0]) / ext[0],
-            np.abs(local[:, 1]) / half_v,
-            local[:, 2] / height,
-            radial / max(float(radial.max()), 1e-3),
-            nloc[:, 2],
-            nloc[:, 0],
-            np.abs(nloc[:, 1]),
-            np.einsum("ij,ij->i", nloc[:, :2], rdir),
-            prof_h[bins] / height,
-            prof_w[bins] / ext[1],
-            np.broadcast_to(shape, (len(local), len(shape))),
-        ]
-    )
-    return np.hstack([own, patch_scores[patch]])
 
 
 @dataclass(frozen=True)

@@ -142,10 +142,11 @@ class TrainPerception:
                 meta = {
                     "n_instances": c.refine_instances,
                     "seed": 100 + c.seed,
-                    "svm": str(svm_path.name),
+                    "svm": svm_path.name,
+                    "n_views": ref.n_views,
+                    "n_points": ref.n_points,
+                    "train_accuracy": ref.train_accuracy,
                 }
-                meta |= {"n_views": ref.n_views, "n_points": ref.n_points}
-                meta["train_accuracy"] = ref.train_accuracy
                 ref.model.save(out / "regions_refine.npz", meta)
                 result["refine"] = meta
             if c.cnn:

@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 from scipy.spatial import cKDTree
 
 from graspaff.catalogue import load_catalogue
@@ -30,14 +31,16 @@ from graspaff_perception.metrics import (
     region_rectangle_hausdorff,
 )
 from graspaff_perception.patches import (
+    Decomposition,
     Patches,
     PatchesConfig,
     decompose,
     downsample,
     patch_features,
+    point_features,
     segment_target,
 )
-from graspaff_perception.refine import PointMlp, fit_point_mlp, point_features
+from graspaff_perception.refine import PointMlp, fit_point_mlp
 from graspaff_perception.scene_data import LabelledFrame, SceneRenderer, labelled_frames, plan
 from graspaff_perception.svm import RbfSvm, fit_rbf_svm
 
@@ -61,8 +64,11 @@ def views(
         yield from lfs
 
 
-def patch_dataset(lf: LabelledFrame, config: PatchesConfig) -> tuple[FloatArray, np.ndarray] | None:
-    """Features and majority ground-truth region of every patch of one view."""
+def _decomposed_view(
+    lf: LabelledFrame, config: PatchesConfig
+) -> tuple[Decomposition, npt.NDArray[np.int64]] | None:
+    """One view decomposed as at run time, and the ground-truth region of every down-sampled
+    point (that of its nearest full-resolution point)."""
     seg = segment_target(lf.frame, config)
     if isinstance(seg, NoResult):
         return None
@@ -71,7 +77,15 @@ def patch_dataset(lf: LabelledFrame, config: PatchesConfig) -> tuple[FloatArray,
     small = downsample(pts, config.max_points, config.seed)
     dec = decompose(small, lf.frame.extrinsics[:3, 3], config, support_z=float(pts[:, 2].min()))
     _, near = cKDTree(pts).query(dec.points, k=1)
-    point_truth = truth[near]
+    return dec, truth[near]
+
+
+def patch_dataset(lf: LabelledFrame, config: PatchesConfig) -> tuple[FloatArray, np.ndarray] | None:
+    """Features and majority ground-truth region of every patch of one view."""
+    got = _decomposed_view(lf, config)
+    if got is None:
+        return None
+    dec, point_truth = got
     feats = patch_features(dec)
     y = np.zeros(len(feats), np.int64)
     for j in range(len(feats)):
@@ -86,17 +100,11 @@ def point_dataset(
     lf: LabelledFrame, config: PatchesConfig, svm: RbfSvm
 ) -> tuple[FloatArray, np.ndarray] | None:
     """Refiner features and ground-truth region of every down-sampled point of one view."""
-    seg = segment_target(lf.frame, config)
-    if isinstance(seg, NoResult):
+    got = _decomposed_view(lf, config)
+    if got is None:
         return None
-    pts, pix = seg
-    truth = lf.region_mask[pix[:, 0], pix[:, 1]].astype(np.int64)
-    small = downsample(pts, config.max_points, config.seed)
-    dec = decompose(small, lf.frame.extrinsics[:3, 3], config, support_z=float(pts[:, 2].min()))
-    scores = svm.decision(patch_features(dec))
-    x = point_features(dec.points, dec.normals, dec.frame, dec.patch, scores)
-    _, near = cKDTree(pts).query(dec.points, k=1)
-    y = truth[near]
+    dec, y = got
+    x = point_features(dec, svm.decision(patch_features(dec)))
     return x[y > 0], y[y > 0]
 
 

@@ -94,6 +94,9 @@ def test_oracle_regions_are_the_truth_masks_points() -> None:
     assert lid.normal[2] > 0.95  # mostly the top face: its plane faces up, to the camera
     missing = OracleRegions(OracleRegionsConfig())(base)
     assert isinstance(missing, NoResult) and missing.reason == "no ground truth"
+    wrong = OracleRegions(OracleRegionsConfig())(with_truth(base, {"region_mask": mask[:5]}))
+    assert isinstance(wrong, NoResult) and wrong.reason == "no ground truth"
+    assert "shape (5, 160)" in wrong.detail
 
 
 def test_cnn_with_unusable_weights_is_a_no_result(tmp_path) -> None:

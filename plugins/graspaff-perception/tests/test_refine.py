@@ -1,5 +1,6 @@
 import numpy as np
-from graspaff_perception.refine import N_POINT_FEATURES, PointMlp, fit_point_mlp, point_features
+from graspaff_perception.patches import N_POINT_FEATURES, Decomposition, point_features
+from graspaff_perception.refine import PointMlp, fit_point_mlp
 
 
 def test_numpy_mlp_matches_its_training_and_round_trips(tmp_path) -> None:
@@ -22,7 +23,7 @@ def test_point_features_follow_the_canonical_frame() -> None:
     normals = np.tile([0.0, 0.0, 1.0], (400, 1))
     patch = (pts[:, 0] > 0).astype(np.int64)
     scores = np.array([[1.0, 0.0, -1.0], [-1.0, 0.0, 1.0]])
-    x = point_features(pts, normals, np.eye(4), patch, scores)
+    x = point_features(Decomposition(pts, normals, patch, np.eye(4)), scores)
     assert x.shape == (400, N_POINT_FEATURES + 3)
     np.testing.assert_allclose(x[:, 3], pts[:, 2] / pts[:, 2].max())  # height fraction
     np.testing.assert_allclose(x[:, 1].min(), 0.0, atol=1e-12)  # along-axis position from 0

@@ -8,7 +8,8 @@ Following the paper (Sec. IV-B), on the head camera's cloud:
    everything below it, the rest is voxel-down-sampled and split into Euclidean clusters, and
    the target is the cluster of object size nearest the camera's optical axis (the head looks
    at the target); its full-resolution points are those in the cluster's image box, above
-   the support and near the cluster.
+   the support and near the cluster.  The support's height under the target (the canonical
+   frame's origin) comes from that plane, or with the mask from the pixels around it.
 2. **Decompose into patches** (Katz & Tal 2003 style, on the point graph): a k-nearest-
    neighbour graph whose edge length mixes geodesic and angular distance
    ``δ·|p-q|/mean + (1-δ)·(1-n_p·n_q)/mean``; k-means gives ``k`` seeds, every point joins the
@@ -18,9 +19,10 @@ Following the paper (Sec. IV-B), on the head camera's cloud:
    (position in the object's canonical frame, normal, spread, local cross-section, object
    extents), trained on the catalogue models' ground-truth face labels rendered in SAPIEN
    (:mod:`graspaff_perception.train_regions`).
-4. **Refine** (``refine=true``): every point gets its own label from its shape context and its
-   patch's SVM scores (:mod:`graspaff_perception.refine`), so boundaries may cut patches;
-   small disconnected pieces of a region join the region around them.
+4. **Refine** (``refine=true``): every full-resolution point gets its own label from its shape
+   context and its nearest down-sampled point's patch's SVM scores
+   (:mod:`graspaff_perception.refine`), so boundaries may cut patches; small disconnected
+   pieces of a region that the refiner was unsure of join the region around them.
 5. Points with one label form that :class:`Region`; its dominant plane's normal (outward,
    towards the camera side) and centroid come along for ``extractGraspPose``.
 """
@@ -41,6 +43,7 @@ from scipy.spatial import cKDTree
 from graspaff.types import CameraFrame, FloatArray, NoResult, Region, Regions
 from graspaff_perception.frames import check_frame, finite_cloud
 from graspaff_perception.geometry import (
+    Plane,
     estimate_normals,
     euclidean_clusters,
     pca_plane,
@@ -88,6 +91,9 @@ class PatchesConfig:
     component_radius_m: float = 0.006  # neighbourhood radius of those pieces
     component_min_share: float = 0.5  # pieces under this share of the largest are strays,
     component_max_stray: float = 0.05  # if also under this share of all the object's points
+    component_max_confidence: float = 0.95  # and the refiner's mean probability is at most this
+    region_min_share: float = 0.03  # a whole region under this share of the points is a stray
+    region_min_confidence: float = 0.8  # if the refiner's mean probability is under this
     seed: int = 0
 
 
@@ -101,20 +107,64 @@ class Decomposition:
     frame: FloatArray  # (4, 4) canonical object frame: columns u, v, up, origin
 
 
+@dataclass(frozen=True)
+class Target:
+    """The segmented target: its world points, their pixels (v, u), and the height of the
+    support it rests on (the canonical frame's origin)."""
+
+    points: FloatArray
+    pixels: npt.NDArray[np.int64]
+    support_z: float
+
+
 # -- segmentation ---------------------------------------------------------------------------
 
 
-def segment_target(
-    frame: CameraFrame, config: PatchesConfig
-) -> tuple[FloatArray, npt.NDArray[np.int64]] | NoResult:
-    """The target's world points and their pixels (v, u), or why there are none."""
+def plane_height(plane: Plane, xy: FloatArray) -> float:
+    """Height of a (non-vertical) plane at the horizontal position ``xy``."""
+    n = plane.normal
+    return float((plane.offset - n[0] * xy[0] - n[1] * xy[1]) / n[2])
+
+
+def support_height(
+    frame: CameraFrame, points: FloatArray, pixels: npt.NDArray[np.int64], config: PatchesConfig
+) -> float:
+    """The support's height under a masked target: a horizontal RANSAC plane through the
+    pixels around the target's image box (not the target's own), within 10 cm below its lowest
+    point; the lowest point when there is none.  (A ball's or a bowl's lowest *visible* point
+    is well above the table, which would shift every height feature.)"""
+    bottom = float(points[:, 2].min())
+    (v0, u0), (v1, u1) = pixels.min(axis=0), pixels.max(axis=0)
+    mv, mu = max((v1 - v0) // 2, 10), max((u1 - u0) // 2, 10)
+    ring = np.zeros(np.shape(frame.depth), bool)
+    ring[max(v0 - mv, 0) : v1 + mv + 1 : 2, max(u0 - mu, 0) : u1 + mu + 1 : 2] = True
+    ring &= np.asarray(frame.segmentation) != frame.target_id
+    cloud, _ = finite_cloud(frame, ring)
+    cloud = cloud[(cloud[:, 2] < bottom + 0.01) & (cloud[:, 2] > bottom - 0.1)]
+    if len(cloud) < config.min_object_points:
+        return bottom
+    found = ransac_plane(
+        cloud[:: max(1, len(cloud) // 1500)],
+        config.support_threshold_m / 2,
+        np.random.default_rng(config.seed),
+        iterations=60,
+        up=UP,
+        max_tilt_deg=config.max_support_tilt_deg,
+    )
+    if found is None:
+        return bottom
+    return min(plane_height(found[0], points[:, :2].mean(axis=0)), bottom)
+
+
+def segment_target(frame: CameraFrame, config: PatchesConfig) -> Target | NoResult:
+    """The target's points, pixels and support height, or why there are none."""
     if config.use_sim_mask:
         if frame.target_id == 0:
             return NoResult(STAGE, "no object found", "use_sim_mask is set but target_id is 0")
         pts, pix = finite_cloud(frame, np.asarray(frame.segmentation) == frame.target_id)
         if len(pts) < config.min_object_points:
             return NoResult(STAGE, "no object found", f"{len(pts)} target points in the mask")
-        return pts, pix
+        return Target(pts, pix, support_height(frame, pts, pix, config))
     # coarse to fine: plane and clusters on every ``coarse_stride``-th pixel, then the target
     # at full resolution inside the chosen cluster's image box
     step = max(1, config.coarse_stride)
@@ -176,7 +226,9 @@ def segment_target(
     near[near] = np.isfinite(dist)
     if near.sum() < config.min_object_points:
         return NoResult(STAGE, "no object found", f"target cluster has {int(near.sum())} points")
-    return pts[near], pix[near]
+    pts, pix = pts[near], pix[near]
+    support = min(plane_height(plane, pts[:, :2].mean(axis=0)), float(pts[:, 2].min()))
+    return Target(pts, pix, support)
 
 
 # -- decomposition --------------------------------------------------------------------------
@@ -393,14 +445,35 @@ def patch_features(dec: Decomposition) -> FloatArray:
 N_POINT_FEATURES = 16
 
 
-def point_features(dec: Decomposition, patch_scores: FloatArray) -> FloatArray:
-    """Per down-sampled point: its shape context (``N_POINT_FEATURES`` columns: position
-    along / across / up, radial distance, normal, the height and width profile at its place
-    along the object, the object's extents), then the SVM decision values of its patch."""
+def point_features(
+    dec: Decomposition,
+    patch_scores: FloatArray,
+    points: FloatArray | None = None,
+    nearest: npt.NDArray[np.int64] | None = None,
+) -> FloatArray:
+    """Per point: its shape context (``N_POINT_FEATURES`` columns: position along / across /
+    up, radial distance, normal, the height and width profile at its place along the object,
+    the object's extents), then the SVM decision values of its patch.
+
+    The points are the decomposition's own (down-sampled) ones, or ``points`` (full
+    resolution), each taking the normal and the patch of its ``nearest`` down-sampled point;
+    the object's extents and profiles are always the decomposition's."""
     sc = shape_context(dec)
-    local, nloc = sc.local, sc.normals
-    rdir = local[:, :2] / np.maximum(sc.radial, 1e-9)[:, None]
+    if points is None:
+        local, nloc, patch = sc.local, sc.normals, dec.patch
+    else:
+        if nearest is None:
+            _, nearest = cKDTree(dec.points).query(points, k=1)
+        m = dec.frame
+        local, nloc, patch = (
+            (points - m[:3, 3]) @ m[:3, :3],
+            sc.normals[nearest],
+            dec.patch[nearest],
+        )
+    radial = np.linalg.norm(local[:, :2], axis=1)
+    rdir = local[:, :2] / np.maximum(radial, 1e-9)[:, None]
     ext = sc.ext
+    bins = np.clip(((local[:, 0] - sc.lo[0]) / ext[0] * 10).astype(np.int64), 0, 9)
     shape = np.array([ext[0], ext[1], ext[2], ext[2] / ext[0], ext[1] / ext[0]])
     own = np.column_stack(
         [
@@ -408,17 +481,17 @@ def point_features(dec: Decomposition, patch_scores: FloatArray) -> FloatArray:
             (local[:, 0] - sc.lo[0]) / ext[0],
             np.abs(local[:, 1]) / sc.half_v,
             local[:, 2] / sc.height,
-            sc.radial / sc.rmax,
+            radial / sc.rmax,
             nloc[:, 2],
             nloc[:, 0],
             np.abs(nloc[:, 1]),
             np.einsum("ij,ij->i", nloc[:, :2], rdir),
-            sc.prof_h[sc.bins] / sc.height,
-            sc.prof_w[sc.bins] / ext[1],
+            sc.prof_h[bins] / sc.height,
+            sc.prof_w[bins] / ext[1],
             np.broadcast_to(shape, (len(local), len(shape))),
         ]
     )
-    return np.hstack([own, patch_scores[dec.patch]])
+    return np.hstack([own, patch_scores[patch]])
 
 
 # -- the stage ------------------------------------------------------------------------------
@@ -479,16 +552,13 @@ class Patches:
             return bad, info
         if self.model_error:
             return NoResult(STAGE, "no model", self.model_error), info
-        seg = segment_target(frame, self.config)
-        if isinstance(seg, NoResult):
-            return seg, info
-        pts, pix = seg
-        info["points"], info["pixels"] = pts, pix
-        dec, labels = self.label(pts, frame.extrinsics[:3, 3])
+        target = segment_target(frame, self.config)
+        if isinstance(target, NoResult):
+            return target, info
+        pts = target.points
+        info["points"], info["pixels"] = pts, target.pixels
+        dec, point_labels, confidence = self.label(target, frame.extrinsics[:3, 3])
         info["decomposition"] = dec
-        # every full-resolution point takes its nearest down-sampled point's label
-        _, near = cKDTree(dec.points).query(pts, k=1)
-        point_labels = labels[near]
         if self.config.smooth_k > 1 and len(pts) > self.config.smooth_k:
             _, nb = cKDTree(pts).query(pts, k=self.config.smooth_k)
             votes = np.stack([(point_labels[nb] == r).sum(1) for r in (1, 2, 3)], 1)
@@ -500,28 +570,37 @@ class Patches:
                 self.config.component_radius_m,
                 self.config.component_min_share,
                 self.config.component_max_stray,
+                confidence,
+                self.config.component_max_confidence,
+                self.config.region_min_share,
+                self.config.region_min_confidence,
             )
         info["point_labels"] = point_labels
         eye = frame.extrinsics[:3, 3]
         return regions_from_labels(pts, point_labels, eye, self.config.min_patch_points), info
 
     def label(
-        self, pts: FloatArray, eye: FloatArray
-    ) -> tuple[Decomposition, npt.NDArray[np.int64]]:
-        """Decompose the object's points and label each down-sampled point: its patch's SVM
-        label, or the refiner's from the point's features and its patch's SVM scores."""
+        self, target: Target, eye: FloatArray
+    ) -> tuple[Decomposition, npt.NDArray[np.int64], FloatArray]:
+        """Decompose the target's points and label every (full-resolution) point: the SVM label
+        of its nearest down-sampled point's patch, or the refiner's from the point's own
+        features and that patch's SVM scores.  Also each label's confidence (the refiner's
+        probability; 0 for SVM labels)."""
         assert self.svm is not None
+        pts = target.points
         dec = decompose(
             downsample(pts, self.config.max_points, self.config.seed),
             eye,
             self.config,
-            support_z=float(pts[:, 2].min()),
+            support_z=target.support_z,
         )
         scores = self.svm.decision(patch_features(dec))
+        _, near = cKDTree(dec.points).query(pts, k=1)
         if self.refiner is not None:
-            x = point_features(dec, scores)
-            return dec, self.refiner.predict(x)
-        return dec, self.svm.classes[np.argmax(scores, axis=1)][dec.patch]
+            prob = self.refiner.probabilities(point_features(dec, scores, pts, near))
+            return dec, self.refiner.classes[np.argmax(prob, axis=1)], prob.max(axis=1)
+        labels = self.svm.classes[np.argmax(scores, axis=1)][dec.patch[near]]
+        return dec, labels, np.zeros(len(pts))
 
 
 def regions_from_labels(
@@ -548,29 +627,48 @@ def clean_components(
     radius: float,
     min_share: float = 0.5,
     max_stray: float = 1.0,
+    confidence: FloatArray | None = None,
+    max_confidence: float = 1.0,
+    min_region: float = 0.0,
+    min_region_confidence: float = 0.0,
 ) -> npt.NDArray[np.int64]:
-    """Relabel the small disconnected pieces of each region (less than ``min_share`` of that
-    region's largest piece and less than ``max_stray`` of all the points) with the label most
-    common among their neighbours."""
+    """Relabel strays with the label most common among their neighbours.
+
+    A stray is a small disconnected piece of a region (less than ``min_share`` of that region's
+    largest piece and less than ``max_stray`` of all the points) of which the labeller was not
+    sure (mean ``confidence`` at most ``max_confidence``: real regions have small separate
+    pieces too, seen past an edge or through a gap), or a whole region of less than
+    ``min_region`` of the points with a mean confidence under ``min_region_confidence``."""
     labels = labels.copy()
     tree = cKDTree(points)
+    conf = np.zeros(len(points)) if confidence is None else confidence
+
+    def relabel(members: npt.NDArray[np.int64], r: int) -> None:
+        nb = tree.query_ball_point(points[members], radius * 2)
+        others = np.concatenate([labels[np.asarray(n, dtype=np.int64)] for n in nb])
+        others = others[others != r]
+        if not len(others):  # an isolated piece: its nearest points, however far
+            k = min(len(points), len(members) + 8)
+            _, near = tree.query(points[members], k=k)
+            others = labels[np.asarray(near).ravel()]
+            others = others[others != r]
+        if len(others):
+            labels[members] = np.bincount(others, minlength=4).argmax()
+
     for r in (1, 2, 3):
         idx = np.flatnonzero(labels == r)
         if len(idx) < 2:
             continue
-        comps = euclidean_clusters(points[idx], radius)
-        if len(comps) < 2:
+        if len(idx) < min_region * len(points) and conf[idx].mean() < min_region_confidence:
+            relabel(idx, r)
             continue
+        comps = euclidean_clusters(points[idx], radius)
         big = len(comps[0])
         for c in comps[1:]:
             if len(c) >= min_share * big or len(c) >= max_stray * len(points):
                 continue
-            members = idx[c]
-            nb = tree.query_ball_point(points[members], radius * 2)
-            others = np.concatenate([labels[np.asarray(n, dtype=np.int64)] for n in nb])
-            others = others[others != r]
-            if len(others):
-                labels[members] = np.bincount(others, minlength=4).argmax()
+            if conf[idx[c]].mean() <= max_confidence:
+                relabel(idx[c], r)
     return labels
 
 

@@ -25,7 +25,7 @@ from graspaff_perception.svm import atomic_write_bytes
 
 @dataclass(frozen=True)
 class PointMlp:
-    """A ReLU multi-layer perceptron over standardised features; softmax-free argmax."""
+    """A ReLU multi-layer perceptron over standardised features (softmax output)."""
 
     classes: npt.NDArray[np.int64]
     mean: FloatArray
@@ -33,13 +33,22 @@ class PointMlp:
     weights: tuple[FloatArray, ...]
     biases: tuple[FloatArray, ...]
 
-    def predict(self, x: FloatArray) -> npt.NDArray[np.int64]:
+    def logits(self, x: FloatArray) -> FloatArray:
         h = (np.asarray(x, dtype=np.float64) - self.mean) / self.scale
         for k, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
             h = h @ w + b
             if k < len(self.weights) - 1:
                 h = np.maximum(h, 0.0)
-        return self.classes[np.argmax(h, axis=1)]
+        return h
+
+    def probabilities(self, x: FloatArray) -> FloatArray:
+        """Softmax over the classes (columns in ``classes`` order)."""
+        z = self.logits(x)
+        e = np.exp(z - z.max(axis=1, keepdims=True))
+        return e / e.sum(axis=1, keepdims=True)
+
+    def predict(self, x: FloatArray) -> npt.NDArray[np.int64]:
+        return self.classes[np.argmax(self.logits(x), axis=1)]
 
     def save(self, path: Path, meta: dict[str, Any] | None = None) -> None:
         arrays: dict[str, np.ndarray] = {

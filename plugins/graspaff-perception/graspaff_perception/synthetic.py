@@ -32,8 +32,11 @@ def blank_frame(h: int = 60, w: int = 80, eye=(-0.6, 0.0, 0.5)) -> CameraFrame:
     )
 
 
-def box_scene_frame(h: int = 120, w: int = 160, size=(0.06, 0.04, 0.08)) -> CameraFrame:
-    """A ray-cast depth image of a box resting on a table (plane z=0) at the origin."""
+def box_scene_frame(
+    h: int = 120, w: int = 160, size=(0.06, 0.04, 0.08), lift: float = 0.0
+) -> CameraFrame:
+    """A ray-cast depth image of a box resting on a table (plane z=0) at the origin, or
+    floating ``lift`` above it (as a ball's lowest visible point is above the table)."""
     eye = np.array([-0.5, 0.05, 0.45])
     ext = look_at_extrinsics(eye, np.array([0.0, 0.0, 0.04]))
     k = np.array([[140.0, 0, w / 2], [0, 140.0, h / 2], [0, 0, 1]])
@@ -43,7 +46,7 @@ def box_scene_frame(h: int = 120, w: int = 160, size=(0.06, 0.04, 0.08)) -> Came
     )
     rays = rays_cam @ ext[:3, :3].T
     half = np.array(size) / 2
-    lo, hi = np.array([-half[0], -half[1], 0.0]), np.array([half[0], half[1], size[2]])
+    lo, hi = np.array([-half[0], -half[1], lift]), np.array([half[0], half[1], lift + size[2]])
     with np.errstate(divide="ignore", invalid="ignore"):
         t0 = (lo - eye) / rays
         t1 = (hi - eye) / rays

@@ -70,7 +70,8 @@ class TrainPerceptionConfig:
     refine: bool = True  # train the regions' point-wise refiner (on the SVM in use)
     cnn: bool = True  # train the CNN
     region_instances: int = 10  # instances per class for the SVM
-    refine_instances: int = 20  # instances per class for the refiner (seeds 100..)
+    refine_instances: int = 60  # instances per class for the refiner (seeds 100..)
+    refine_points: int = 600_000  # refiner: training points (a seeded subset, 800 per view)
     n_episodes: int = 1500  # CNN: scene episodes (one new object instance each)
     views: int = 2  # CNN: head-camera views per episode (rest posture, then jittered)
     test_episodes: int = 210  # CNN: held-out episodes (unseen instances), one view each
@@ -137,6 +138,7 @@ class TrainPerception:
                     svm,
                     n_instances=c.refine_instances,
                     seed=100 + c.seed,
+                    max_points=c.refine_points,
                     progress=lambda i, n: bar.update(t, completed=i, total=n, info=""),
                 )
                 meta = {

@@ -6,8 +6,9 @@ the class's locations or any, the scene's seeded pose and distractors).
 Each view is decomposed into patches exactly as at run time, and each patch is labelled with
 the majority ground-truth region of its points (from the models' per-part region labels).
 The point-wise refiner (:mod:`graspaff_perception.refine`) is trained on views rendered the
-same way (its own instance seeds), every down-sampled point labelled with the ground-truth
-region of its nearest full-resolution point, the shipped SVM's patch scores as inputs.
+same way (its own instance seeds), on a seeded subset of every view's full-resolution target
+points (as it labels them at run time), each with the ground-truth region of its pixel, the
+shipped SVM's patch scores as inputs.
 Evaluation uses unseen instance seeds (``10_000 + ...``) and reports d_h per shape context.
 """
 
@@ -34,6 +35,7 @@ from graspaff_perception.patches import (
     Decomposition,
     Patches,
     PatchesConfig,
+    Target,
     decompose,
     downsample,
     patch_features,
@@ -66,18 +68,16 @@ def views(
 
 def _decomposed_view(
     lf: LabelledFrame, config: PatchesConfig
-) -> tuple[Decomposition, npt.NDArray[np.int64]] | None:
-    """One view decomposed as at run time, and the ground-truth region of every down-sampled
-    point (that of its nearest full-resolution point)."""
-    seg = segment_target(lf.frame, config)
-    if isinstance(seg, NoResult):
+) -> tuple[Target, Decomposition, npt.NDArray[np.int64]] | None:
+    """One view segmented and decomposed as at run time, and the ground-truth region of every
+    full-resolution target point."""
+    target = segment_target(lf.frame, config)
+    if isinstance(target, NoResult):
         return None
-    pts, pix = seg
-    truth = lf.region_mask[pix[:, 0], pix[:, 1]].astype(np.int64)
-    small = downsample(pts, config.max_points, config.seed)
-    dec = decompose(small, lf.frame.extrinsics[:3, 3], config, support_z=float(pts[:, 2].min()))
-    _, near = cKDTree(pts).query(dec.points, k=1)
-    return dec, truth[near]
+    truth = lf.region_mask[target.pixels[:, 0], target.pixels[:, 1]].astype(np.int64)
+    small = downsample(target.points, config.max_points, config.seed)
+    dec = decompose(small, lf.frame.extrinsics[:3, 3], config, support_z=target.support_z)
+    return target, dec, truth
 
 
 def patch_dataset(lf: LabelledFrame, config: PatchesConfig) -> tuple[FloatArray, np.ndarray] | None:
@@ -85,7 +85,9 @@ def patch_dataset(lf: LabelledFrame, config: PatchesConfig) -> tuple[FloatArray,
     got = _decomposed_view(lf, config)
     if got is None:
         return None
-    dec, point_truth = got
+    target, dec, truth = got
+    _, near = cKDTree(target.points).query(dec.points, k=1)
+    point_truth = truth[near]  # of the down-sampled points
     feats = patch_features(dec)
     y = np.zeros(len(feats), np.int64)
     for j in range(len(feats)):
@@ -97,14 +99,22 @@ def patch_dataset(lf: LabelledFrame, config: PatchesConfig) -> tuple[FloatArray,
 
 
 def point_dataset(
-    lf: LabelledFrame, config: PatchesConfig, svm: RbfSvm
+    lf: LabelledFrame,
+    config: PatchesConfig,
+    svm: RbfSvm,
+    per_view: int = 800,
+    rng: np.random.Generator | None = None,
 ) -> tuple[FloatArray, np.ndarray] | None:
-    """Refiner features and ground-truth region of every down-sampled point of one view."""
+    """Refiner features and ground-truth region of (at most ``per_view``, a random subset of)
+    the full-resolution target points of one view, as the refiner sees them at run time."""
     got = _decomposed_view(lf, config)
     if got is None:
         return None
-    dec, y = got
-    x = point_features(dec, svm.decision(patch_features(dec)))
+    target, dec, truth = got
+    rng = rng or np.random.default_rng(0)
+    idx = rng.choice(len(truth), min(per_view, len(truth)), replace=False)
+    x = point_features(dec, svm.decision(patch_features(dec)), target.points[idx])
+    y = truth[idx]
     return x[y > 0], y[y > 0]
 
 
@@ -122,7 +132,7 @@ def train_region_refiner(
     seed: int = 100,
     config: PatchesConfig | None = None,
     classes: Sequence[str] | None = None,
-    max_points: int = 200_000,
+    max_points: int = 600_000,
     progress: Progress | None = None,
 ) -> RefinerTrainResult:
     """Render ``n_instances`` views per class (instance seeds ``seed..``), fit the refiner on
@@ -131,15 +141,15 @@ def train_region_refiner(
     classes = list(classes or load_catalogue())
     xs, ys = [], []
     total = n_instances * len(classes)
+    rng = np.random.default_rng(seed)
     for k, lf in enumerate(views(classes, range(seed, seed + n_instances), seed)):
-        got = point_dataset(lf, config, svm)
+        got = point_dataset(lf, config, svm, rng=rng)
         if got is not None and len(got[1]):
             xs.append(got[0])
             ys.append(got[1])
         if progress:
             progress(k + 1, total)
     x, y = np.concatenate(xs), np.concatenate(ys)
-    rng = np.random.default_rng(seed)
     idx = rng.choice(len(x), min(len(x), max_points), replace=False)
     model = fit_point_mlp(x[idx], y[idx], seed=seed)
     acc = float((model.predict(x[idx]) == y[idx]).mean())

@@ -56,15 +56,29 @@ def test_segmentation_of_a_box_on_a_table(use_mask: bool) -> None:
     frame = box_scene_frame()
     got = segment_target(frame, PatchesConfig(use_sim_mask=use_mask))
     assert not isinstance(got, NoResult), got
-    pts, pix = got
-    in_mask = frame.segmentation[pix[:, 0], pix[:, 1]] == 7
+    in_mask = frame.segmentation[got.pixels[:, 0], got.pixels[:, 1]] == 7
     assert in_mask.mean() > 0.97
-    assert len(pts) > 0.9 * (frame.segmentation == 7).sum()
+    assert len(got.points) > 0.9 * (frame.segmentation == 7).sum()
+    assert got.support_z == pytest.approx(0.0, abs=0.002)
+
+
+@pytest.mark.parametrize("use_mask", [True, False])
+def test_support_height_is_the_table_not_the_lowest_visible_point(use_mask: bool) -> None:
+    frame = box_scene_frame(lift=0.02)  # the lowest visible point is 2 cm above the table
+    got = segment_target(frame, PatchesConfig(use_sim_mask=use_mask))
+    assert not isinstance(got, NoResult), got
+    assert got.points[:, 2].min() > 0.019
+    assert got.support_z == pytest.approx(0.0, abs=0.002)
+    # no table around the target (nothing but the object in view): its lowest point
+    alone = dataclasses.replace(frame, depth=np.where(frame.segmentation == 7, frame.depth, 0.0))
+    got = segment_target(alone, PatchesConfig())
+    assert not isinstance(got, NoResult)
+    assert got.support_z == pytest.approx(got.points[:, 2].min())
 
 
 def test_decomposition_covers_every_point_with_small_patches() -> None:
     frame = box_scene_frame()
-    pts, _ = segment_target(frame, PatchesConfig())  # type: ignore[misc]
+    pts = segment_target(frame, PatchesConfig()).points  # type: ignore[union-attr]
     cfg = PatchesConfig()
     dec = decompose(pts, frame.extrinsics[:3, 3], cfg)
     assert dec.patch.shape == (len(pts),)
@@ -159,3 +173,43 @@ def test_unusable_model_files_are_named_in_the_no_result(tmp_path) -> None:
     fit_point_mlp(rng.normal(size=(60, 4)), np.repeat([1, 2, 3], 20), (4,), max_iter=5).save(other)
     got = Patches(PatchesConfig(refiner=str(other)))(box_scene_frame())
     assert isinstance(got, NoResult) and "takes 4 features, expected 19" in got.detail
+
+
+def test_clean_components_trusts_confident_pieces_and_drops_unsure_regions() -> None:
+    rng = np.random.default_rng(5)
+    pts = np.vstack(
+        [
+            rng.uniform(0, 0.05, (400, 3)) * [1, 1, 0.1],
+            rng.uniform(0, 0.05, (400, 3)) * [1, 1, 0.1] + [0.06, 0, 0],
+        ]
+    )
+    labels = np.array([1] * 400 + [2] * 400)
+    piece = np.flatnonzero(np.linalg.norm(pts - [0.09, 0.025, 0.0], axis=1) < 0.004)
+    labels[piece] = 1  # a separate piece of region 1 inside region 2
+    sure = np.full(len(pts), 0.99)
+    kept = clean_components(pts, labels, 0.003, confidence=sure, max_confidence=0.95)
+    assert (kept == labels).all()  # the labeller was sure of it: a real piece
+    unsure = sure.copy()
+    unsure[piece] = 0.6
+    cleaned = clean_components(pts, labels, 0.003, confidence=unsure, max_confidence=0.95)
+    assert (cleaned[piece] == 2).all() and (cleaned[:400] == 1).all()
+    # a whole region of a few unsure points (3 % here) is a stray too, however compact
+    spot = np.flatnonzero(np.linalg.norm(pts - [0.02, 0.02, 0.0], axis=1) < 0.007)
+    labels = np.array([1] * 400 + [2] * 400)
+    labels[spot] = 3
+    kw = {"confidence": unsure, "max_confidence": 0.95, "min_region": 0.05}
+    kw["min_region_confidence"] = 0.8
+    unsure[spot] = 0.7
+    assert (clean_components(pts, labels, 0.003, **kw)[spot] == 1).all()
+    unsure[spot] = 0.97
+    assert (clean_components(pts, labels, 0.003, **kw)[spot] == 3).all()
+
+
+def test_an_isolated_stray_takes_its_nearest_label() -> None:
+    rng = np.random.default_rng(6)
+    body = rng.uniform(0, 0.05, (300, 3)) * [1, 1, 0.1]
+    stray = np.array([[0.08, 0.02, 0.0]])  # 3 cm from everything (a flying pixel)
+    pts = np.vstack([body, rng.uniform(0, 0.05, (100, 3)) * [1, 1, 0.1] + [0.0, 0.06, 0], stray])
+    labels = np.array([2] * 300 + [1] * 100 + [1])
+    cleaned = clean_components(pts, labels, 0.003)
+    assert cleaned[-1] == 2  # its nearest points are region 2's

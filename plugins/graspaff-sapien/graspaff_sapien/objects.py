@@ -581,11 +581,9 @@ def _screwdriver(rng, size):
 
 @builder("remote", fill=0.5)
 def _remote(rng, size):
+    # the emitter end (region 1) is the raised IR housing: the slab is not symmetric end to end
     L, w, h = _jit(rng, size[0]), _jit(rng, size[1]), _jit(rng, size[2])
-    parts = _three_along_x(
-        (0.35 * L, 0.45 * L, 0.2 * L),
-        tuple(lambda a, b: box([b - a, w, h], [(a + b) / 2, 0, h / 2]) for _ in range(3)),
-    )
+    parts = _layers_x(L, w, h, (3, 2, 1), (0.35, 0.45, 0.2), heights=(1.0, 1.0, 1.25))
     for i in range(6):  # keypad buttons
         x = parts[1].mesh.bounds[0][0] + (i // 2 + 0.7) * 0.2 * L * 0.7
         parts.append(
@@ -729,11 +727,12 @@ def _box(rng, size):
 
 @builder("phone", fill=0.8)
 def _phone(rng, size):
+    # the top edge (region 1) carries a raised camera bar: the slab is not symmetric end to end
     L, w, h = _jit(rng, size[0]), _jit(rng, size[1]), _jit(rng, size[2])
     parts = [
         Part(box([0.8 * L, w, 0.7 * h], [-0.1 * L, 0, 0.35 * h]), 3),
         Part(box([0.8 * L, w * 0.96, 0.3 * h], [-0.1 * L, 0, 0.85 * h]), 2),
-        Part(box([0.2 * L, w, h], [0.4 * L, 0, h / 2]), 1),
+        Part(box([0.2 * L, w, 1.3 * h], [0.4 * L, 0, 0.65 * h]), 1),
     ]
     return parts, {"length": L, "width": w, "height": h}
 

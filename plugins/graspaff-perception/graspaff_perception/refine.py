@@ -1,7 +1,7 @@
 """Point-wise refinement of the patch labels (``regions=patches``, ``refine=true``).
 
 The patch SVM labels whole patches, so a patch that straddles two regions puts all its
-points on one side of the boundary.  The refiner gives every down-sampled point its own label
+points on one side of the boundary.  The refiner gives every point of the target its own label
 from the point's shape context and the SVM decision values of its patch
 (:func:`graspaff_perception.patches.point_features`), with a small multi-layer perceptron.
 It is trained with scikit-learn on the same rendered, ground-truth-labelled views as the SVM

@@ -349,6 +349,53 @@ def test_a_rerun_resumes_and_reruns_corrupt_or_stale_files(tmp_path: Path) -> No
     assert third.episodes == []  # everything done: nothing runs
 
 
+class InterruptedPlugin(FakePlugin):
+    """Ctrl-C arrives while the ``at``-th episode is being set up."""
+
+    def __init__(self, at: int) -> None:
+        super().__init__()
+        self.at = at
+
+    @hookimpl
+    def register_scenes(self, register: Register) -> None:
+        plugin = self
+
+        def wrapped(name: str, factory: Any, schema: Any) -> None:
+            def build(config: Any) -> Any:
+                scene = factory(config)
+                initialize = scene.initialize
+
+                def interruptible(seed: int, object_name: str | None = None) -> Any:
+                    if len(plugin.episodes) + 1 == plugin.at:
+                        raise KeyboardInterrupt
+                    return initialize(seed, object_name)
+
+                scene.initialize = interruptible
+                return scene
+
+            register(name, build, schema)
+
+        FakePlugin.register_scenes(self, wrapped)
+
+
+def test_ctrl_c_keeps_the_finished_trials_and_a_rerun_finishes_the_rest(tmp_path: Path) -> None:
+    clean, _ = fake_run(tmp_path / "clean", FakePlugin())
+    stopped = InterruptedPlugin(at=4)
+    with pytest.raises(KeyboardInterrupt):
+        fake_run(tmp_path, stopped)
+    assert len(stopped.episodes) == 3
+    partial = json.loads((tmp_path / "robot_trials.json").read_text())
+    assert partial["complete"] is False and len(partial["trials"]) == 3
+    files = sorted((tmp_path / "trials").glob("*.json"))
+    assert len(files) == 3 and all(json.loads(f.read_text())["id"] == f.stem for f in files)
+    again = FakePlugin()
+    resumed, _ = fake_run(tmp_path, again)
+    assert len(again.episodes) == 3  # only the trials Ctrl-C stopped
+    assert resumed["complete"] is True and resumed["invalid_on_resume"] == {}
+    assert [t["id"] for t in resumed["trials"]] == [t["id"] for t in clean["trials"]]
+    assert resumed["per_shape"] == clean["per_shape"]
+
+
 # -- the simulator ---------------------------------------------------------------------------
 
 CLI = [sys.executable, "-m", "graspaff"]

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import zipfile
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -38,7 +39,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
-from scipy.spatial import cKDTree
+from scipy.spatial import ConvexHull, QhullError, cKDTree
 
 from graspaff.types import CameraFrame, FloatArray, NoResult, Region, Regions
 from graspaff_perception.frames import check_frame, finite_cloud
@@ -105,6 +106,12 @@ class Decomposition:
     normals: FloatArray
     patch: npt.NDArray[np.int64]
     frame: FloatArray  # (4, 4) canonical object frame: columns u, v, up, origin
+
+    @cached_property
+    def context(self) -> ShapeContext:
+        """The points seen in the canonical frame (computed once, for patch and point
+        features alike)."""
+        return shape_context(self)
 
 
 @dataclass(frozen=True)
@@ -234,21 +241,55 @@ def segment_target(frame: CameraFrame, config: PatchesConfig) -> Target | NoResu
 # -- decomposition --------------------------------------------------------------------------
 
 
+def footprint_axes(xy: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """The minimum-area rectangle around horizontal points (rotating calipers over their convex
+    hull's edges): its long axis (a unit 2-vector) and its centre.  A box's footprint gives its
+    sides' directions even when the view shows it unevenly, where the principal axis of the
+    points tilts towards the side that shows the most; points in a line or fewer than three
+    fall back to that principal axis."""
+    c = xy.mean(axis=0) if len(xy) else np.zeros(2)
+    try:
+        hull = xy[ConvexHull(xy).vertices]
+    except (QhullError, ValueError):
+        cov = np.cov((xy - c).T) if len(xy) > 2 else np.eye(2)
+        return np.linalg.eigh(cov)[1][:, 1], c
+    edge = np.roll(hull, -1, axis=0) - hull
+    angle = np.unique(np.arctan2(edge[:, 1], edge[:, 0]) % (np.pi / 2))
+    axes = np.stack([np.cos(angle), np.sin(angle)], axis=1)  # (A, 2); the other side: normal
+    along = hull @ axes.T  # (H, A)
+    across = hull @ np.stack([-axes[:, 1], axes[:, 0]], axis=1).T
+    ext_a, ext_c = np.ptp(along, axis=0), np.ptp(across, axis=0)
+    k = int(np.argmin(ext_a * ext_c))
+    a = axes[k]
+    b = np.array([-a[1], a[0]])
+    mid = 0.5 * (along[:, k].max() + along[:, k].min()) * a
+    mid = mid + 0.5 * (across[:, k].max() + across[:, k].min()) * b
+    return (a if ext_a[k] >= ext_c[k] else b), mid
+
+
+def taller_end(t: FloatArray, h: FloatArray, band: float = 0.2, margin: float = 0.05) -> int:
+    """+1 if the points' far end along ``t`` is the taller, -1 if the near end is: the top
+    heights (98th percentile) of the two end bands (``band`` of the extent each), when they
+    differ by more than ``margin`` of the object's height; else the sign of the correlation
+    of height with position (for objects whose ends are equally tall).  The end tops do not
+    depend on how much of the sides a view shows, which sways the correlation."""
+    if len(t) < 3 or np.ptp(t) <= 0 or np.ptp(h) <= 0:
+        return 1
+    near, far = t <= t.min() + band * np.ptp(t), t >= t.max() - band * np.ptp(t)
+    top_near, top_far = np.percentile(h[near], 98), np.percentile(h[far], 98)
+    if abs(top_far - top_near) > margin * float(h.max()):
+        return 1 if top_far > top_near else -1
+    return -1 if np.corrcoef(t, h)[0, 1] < 0 else 1
+
+
 def canonical_frame(points: FloatArray, support_z: float) -> FloatArray:
-    """Object frame: origin under the centre of the points at the support height, up = z, u the
-    long horizontal axis turned towards the taller end, v = up × u."""
+    """Object frame: origin at the support height under the centre of the points' footprint
+    rectangle (:func:`footprint_axes`), up = z, u its long side turned towards the taller end
+    (:func:`taller_end`), v = up × u."""
     xy = points[:, :2]
-    c = xy.mean(axis=0)
-    cov = np.cov((xy - c).T) if len(xy) > 2 else np.eye(2)
-    _, vec = np.linalg.eigh(cov)
-    u2 = vec[:, 1]
-    t = (xy - c) @ u2
+    u2, c = footprint_axes(xy)
     h = points[:, 2] - support_z
-    if len(t) > 2 and np.std(t) > 0 and np.std(h) > 0 and np.corrcoef(t, h)[0, 1] < 0:
-        u2 = -u2
-    # centre along u at the middle of the extent (robust to partial views)
-    t = (xy - c) @ u2
-    c = c + u2 * 0.5 * (t.max() + t.min())
+    u2 = u2 * taller_end((xy - c) @ u2, h)
     u = np.array([u2[0], u2[1], 0.0])
     v = np.cross(UP, u)
     m = np.eye(4)
@@ -396,7 +437,7 @@ def shape_context(dec: Decomposition) -> ShapeContext:
 
 def patch_features(dec: Decomposition) -> FloatArray:
     """Shape-context features of every patch (rows in patch-index order)."""
-    sc = shape_context(dec)
+    sc = dec.context
     local, nloc, lo, ext = sc.local, sc.normals, sc.lo, sc.ext
     half_u, half_v, height, rmax = sc.half_u, sc.half_v, sc.height, sc.rmax
     prof_h, prof_w = sc.prof_h, sc.prof_w
@@ -458,7 +499,7 @@ def point_features(
     The points are the decomposition's own (down-sampled) ones, or ``points`` (full
     resolution), each taking the normal and the patch of its ``nearest`` down-sampled point;
     the object's extents and profiles are always the decomposition's."""
-    sc = shape_context(dec)
+    sc = dec.context
     if points is None:
         local, nloc, patch = sc.local, sc.normals, dec.patch
     else:

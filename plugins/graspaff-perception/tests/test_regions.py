@@ -7,10 +7,13 @@ from graspaff_perception.patches import (
     N_FEATURES,
     Patches,
     PatchesConfig,
+    canonical_frame,
     clean_components,
     decompose,
+    footprint_axes,
     patch_features,
     segment_target,
+    taller_end,
 )
 from graspaff_perception.synthetic import blank_frame, box_scene_frame
 
@@ -74,6 +77,49 @@ def test_support_height_is_the_table_not_the_lowest_visible_point(use_mask: bool
     got = segment_target(alone, PatchesConfig())
     assert not isinstance(got, NoResult)
     assert got.support_z == pytest.approx(got.points[:, 2].min())
+
+
+def test_the_canonical_frame_follows_a_box_seen_unevenly() -> None:
+    """A 20 x 8 cm box footprint turned 30 degrees, its front side seen six times as densely
+    (as the head camera sees a box's near face): the frame's axis is the box's side, its origin
+    the footprint's centre, where the principal axis of the points would tilt."""
+    rng = np.random.default_rng(0)
+    a = np.radians(30.0)
+    rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    top = rng.uniform([-0.1, -0.04], [0.1, 0.04], (500, 2))
+    front = rng.uniform([-0.1, -0.04], [0.1, -0.03], (3000, 2))
+    front[:1500, 0] = rng.uniform(-0.1, -0.02, 1500)  # seen more towards one end
+    xy = np.vstack([top, front]) @ rot.T + [0.5, 0.2]
+    axis, centre = footprint_axes(xy)
+    assert abs(abs(axis @ rot[:, 0]) - 1) < 1e-5
+    np.testing.assert_allclose(centre, [0.5, 0.2], atol=2e-3)
+    principal = np.linalg.eigh(np.cov(xy.T))[1][:, 1]
+    assert np.degrees(np.arccos(abs(principal @ rot[:, 0]))) > 1.0  # the tilt it avoids
+    h = 0.02 + 0.01 * (np.vstack([top, front])[:, 0] > 0.05)  # the +x end is taller
+    m = canonical_frame(np.column_stack([xy, 0.7 + h]), 0.7)
+    np.testing.assert_allclose(m[:2, 0], rot[:, 0], atol=1e-5)  # u towards the taller end
+    np.testing.assert_allclose(m[:3, 2], [0, 0, 1])
+    np.testing.assert_allclose(m[:3, 3], [0.5, 0.2, 0.7], atol=2e-3)
+    for degenerate in (np.array([[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]]), np.zeros((2, 2))):
+        axis, _ = footprint_axes(degenerate)  # a line, too few points: the principal axis
+        assert np.isclose(np.linalg.norm(axis), 1.0)
+
+
+def test_the_taller_end_is_read_from_the_end_tops() -> None:
+    """A sponge-like block 10 cm long, its near end (t < -3 cm) 25 % lower; a view that shows
+    many low side points towards the far end makes height and position anti-correlated, but
+    the far end's top is the taller."""
+    rng = np.random.default_rng(3)
+    t = rng.uniform(-0.05, 0.05, 2000)
+    h = np.where(t < -0.03, 0.03, 0.04)
+    side = rng.uniform(0.0, 0.05, 3000)  # low points of the long side, far half only
+    t, h = np.concatenate([t, side]), np.concatenate([h, rng.uniform(0.0, 0.01, 3000)])
+    assert np.corrcoef(t, h)[0, 1] < 0
+    assert taller_end(t, h) == 1
+    assert taller_end(-t, h) == -1
+    flat = np.full_like(t, 0.02) + 0.001 * t  # equally tall ends: the correlation decides
+    assert taller_end(t, flat) == 1 and taller_end(-t, flat) == -1
+    assert taller_end(np.zeros(2), np.zeros(2)) == 1  # degenerate: no turn
 
 
 def test_decomposition_covers_every_point_with_small_patches() -> None:

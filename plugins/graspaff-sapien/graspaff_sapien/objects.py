@@ -269,12 +269,15 @@ class ObjectModel:
 
     def region_of_points(self, points_obj: FloatArray) -> np.ndarray:
         """The region label of the part surface nearest each point (object frame)."""
-        if len(points_obj) == 0:
-            return np.zeros(0, np.int32)
-        parts = self.collision_parts()
-        pts = np.asarray(points_obj, dtype=float)
-        d = np.stack([np.abs(_convex_distance(p.mesh, pts)) for p in parts], axis=1)
-        return np.array([parts[i].region for i in np.argmin(d, axis=1)], np.int32)
+        return _region_of_points(self.collision_parts(), points_obj)
+
+
+def _region_of_points(parts: list[Part], points_obj: FloatArray) -> np.ndarray:
+    if len(points_obj) == 0:
+        return np.zeros(0, np.int32)
+    pts = np.asarray(points_obj, dtype=float)
+    d = np.stack([np.abs(_convex_distance(p.mesh, pts)) for p in parts], axis=1)
+    return np.array([parts[i].region for i in np.argmin(d, axis=1)], np.int32)
 
 
 def _convex_distance(mesh: trimesh.Trimesh, pts: FloatArray) -> FloatArray:
@@ -850,17 +853,25 @@ def build_object(
 
 
 def _bumps(parts: list[Part], rng: np.random.Generator, n: int = 24) -> list[Part]:
-    """Small visual-only hemispheres scattered on the upper surface (the 'bumpy' texture), each
-    in the grasp region of the part it sits on."""
+    """Small visual-only hemispheres scattered on the upper surface (the 'bumpy' texture).
+    Each face of a bump is in the grasp region of the surface beneath it, so a bump on the seam
+    between two regions is split there: the labels stay a function of the surface position.
+    Samples on a face inside the object (where two parts meet) get no bump."""
     solid = [p for p in parts if not p.visual_only]
     mesh: Any = trimesh.util.concatenate([p.mesh for p in solid])
-    face_region = np.concatenate([np.full(len(p.mesh.faces), p.region) for p in solid])
+    owner = np.concatenate([np.full(len(p.mesh.faces), i) for i, p in enumerate(solid)])
     pts, faces = trimesh.sample.sample_surface(mesh, n * 3, seed=int(rng.integers(1 << 30)))
     normals = mesh.face_normals[faces]
     keep = normals[:, 2] > -0.2
     out = []
-    for p, nrm, region in list(
-        zip(pts[keep], normals[keep], face_region[faces][keep], strict=True)
-    )[:n]:
-        out.append(Part(ellipsoid([0.003] * 3, p + 0.0005 * nrm, 1), int(region), visual_only=True))
+    for p, nrm, i in list(zip(pts[keep], normals[keep], owner[faces][keep], strict=True))[:n]:
+        if any(_convex_distance(q.mesh, p[None])[0] < 1e-6 for j, q in enumerate(solid) if j != i):
+            continue  # on a face shared with (or buried in) another part
+        bump = ellipsoid([0.003] * 3, p + 0.0005 * nrm, 1)
+        centres = np.asarray(bump.triangles_center)
+        beneath = centres - np.outer((centres - p) @ nrm, nrm)  # on the tangent plane
+        face_region = _region_of_points(solid, beneath)
+        for region in np.unique(face_region):
+            piece: Any = bump.submesh([np.flatnonzero(face_region == region)], append=True)
+            out.append(Part(piece, int(region), visual_only=True))
     return out

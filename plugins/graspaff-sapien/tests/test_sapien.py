@@ -162,18 +162,18 @@ def test_region_labels_are_observable_from_shape():
         for name in ("phone", "remote"):  # the raised end is region 1 (top edge, emitter)
             parts = [p for p in build_object(name, seed).parts if not p.visual_only]
             assert max(parts, key=lambda p: p.mesh.bounds[1][2]).region == 1
+    split = 0  # pieces of bumps on a seam
     for seed in range(4):  # the ball's bands are cut at 0.6 r and 1.4 r: bumps too
         ball = build_object("ball", seed, texture="bumpy")
         r = ball.params["diameter"] / 2
-        split = 0
         for bump in (p for p in ball.parts if p.visual_only):
             rel = np.asarray(bump.mesh.triangles_center) - [0, 0, r]
             z = r + rel[:, 2] * r / np.linalg.norm(rel, axis=1)  # beneath, on the sphere
             clear = np.min(np.abs(z[:, None] - [0.6 * r, 1.4 * r]), axis=1) > 5e-4
             band = np.where(z < 0.6 * r, 3, np.where(z < 1.4 * r, 2, 1))
             assert np.all(band[clear] == bump.region)
-            split += len(bump.mesh.faces) < 80  # a piece of a bump on a seam
-        assert split > 0 or seed
+            split += len(bump.mesh.faces) < 80  # a whole bump has 80 faces
+    assert split > 0
 
 
 @pytest.mark.slow

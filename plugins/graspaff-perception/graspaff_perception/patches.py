@@ -247,10 +247,10 @@ def footprint_axes(xy: FloatArray) -> tuple[FloatArray, FloatArray]:
     sides' directions even when the view shows it unevenly, where the principal axis of the
     points tilts towards the side that shows the most; points in a line or fewer than three
     fall back to that principal axis."""
-    c = xy.mean(axis=0) if len(xy) else np.zeros(2)
     try:
         hull = xy[ConvexHull(xy).vertices]
     except (QhullError, ValueError):
+        c = xy.mean(axis=0) if len(xy) else np.zeros(2)
         cov = np.cov((xy - c).T) if len(xy) > 2 else np.eye(2)
         return np.linalg.eigh(cov)[1][:, 1], c
     edge = np.roll(hull, -1, axis=0) - hull

@@ -51,7 +51,7 @@ from graspaff_perception.geometry import (
     ransac_plane,
     voxel_downsample,
 )
-from graspaff_perception.refine import PointMlp
+from graspaff_perception.refine import PointEnsemble
 from graspaff_perception.svm import RbfSvm
 
 STAGE = "regionsFromCloud"
@@ -92,9 +92,11 @@ class PatchesConfig:
     component_radius_m: float = 0.006  # neighbourhood radius of those pieces
     component_min_share: float = 0.5  # pieces under this share of the largest are strays,
     component_max_stray: float = 0.05  # if also under this share of all the object's points
-    component_max_confidence: float = 0.95  # and the refiner's mean probability is at most this
+    component_max_confidence: float = 0.8  # and the refiner's mean probability is at most this
+    component_min_main: int = 12  # a region whose largest piece is smaller keeps all its pieces
+    # (a thin band seen edge-on is specks, none of them its main piece)
     region_min_share: float = 0.03  # a whole region under this share of the points is a stray
-    region_min_confidence: float = 0.8  # if the refiner's mean probability is under this
+    region_min_confidence: float = 0.6  # if the refiner's mean probability is under this
     seed: int = 0
 
 
@@ -544,7 +546,7 @@ class Patches:
     def __init__(self, config: PatchesConfig) -> None:
         self.config = config
         self.svm: RbfSvm | None = None
-        self.refiner: PointMlp | None = None
+        self.refiner: PointEnsemble | None = None
         self.model_error = ""  # why the stage cannot run (missing or unusable model files)
         path = Path(config.model) if config.model else DEFAULT_SVM
         if not path.exists():
@@ -565,14 +567,14 @@ class Patches:
             )
             return
         try:
-            self.refiner, _ = PointMlp.load(rpath)
+            self.refiner, _ = PointEnsemble.load(rpath)
         except (OSError, ValueError, KeyError, zipfile.BadZipFile) as exc:
             self.model_error = f"unreadable region refiner {rpath}: {type(exc).__name__}: {exc}"
             return
         expected = N_POINT_FEATURES + len(self.svm.classes)
-        if self.refiner.mean.shape != (expected,):
+        if self.refiner.n_features != expected:
             self.model_error = (
-                f"region refiner {rpath} takes {self.refiner.mean.shape[0]} features, expected "
+                f"region refiner {rpath} takes {self.refiner.n_features} features, expected "
                 f"{expected} ({N_POINT_FEATURES} per point + {len(self.svm.classes)} SVM "
                 f"scores of {path.name}); retrain it with `graspaff task=train_perception "
                 "task.cnn=false`"
@@ -615,6 +617,7 @@ class Patches:
                 self.config.component_max_confidence,
                 self.config.region_min_share,
                 self.config.region_min_confidence,
+                self.config.component_min_main,
             )
         info["point_labels"] = point_labels
         eye = frame.extrinsics[:3, 3]
@@ -672,6 +675,7 @@ def clean_components(
     max_confidence: float = 1.0,
     min_region: float = 0.0,
     min_region_confidence: float = 0.0,
+    min_main: int = 0,
 ) -> npt.NDArray[np.int64]:
     """Relabel strays with the label most common among their neighbours.
 
@@ -679,7 +683,9 @@ def clean_components(
     largest piece and less than ``max_stray`` of all the points) of which the labeller was not
     sure (mean ``confidence`` at most ``max_confidence``: real regions have small separate
     pieces too, seen past an edge or through a gap), or a whole region of less than
-    ``min_region`` of the points with a mean confidence under ``min_region_confidence``."""
+    ``min_region`` of the points with a mean confidence under ``min_region_confidence``.
+    A region whose largest piece has fewer than ``min_main`` points keeps all its pieces: it
+    is specks throughout (a ball's lowest band seen edge-on), not a main piece with strays."""
     labels = labels.copy()
     tree = cKDTree(points)
     conf = np.zeros(len(points)) if confidence is None else confidence
@@ -705,6 +711,8 @@ def clean_components(
             continue
         comps = euclidean_clusters(points[idx], radius)
         big = len(comps[0])
+        if big < min_main:
+            continue
         for c in comps[1:]:
             if len(c) >= min_share * big or len(c) >= max_stray * len(points):
                 continue

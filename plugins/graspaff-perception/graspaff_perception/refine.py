@@ -3,9 +3,12 @@
 The patch SVM labels whole patches, so a patch that straddles two regions puts all its
 points on one side of the boundary.  The refiner gives every point of the target its own label
 from the point's shape context and the SVM decision values of its patch
-(:func:`graspaff_perception.patches.point_features`), with a small multi-layer perceptron.
-It is trained with scikit-learn on the same rendered, ground-truth-labelled views as the SVM
-and stored as plain arrays (``.npz``, ``allow_pickle=False``), evaluated in numpy.
+(:func:`graspaff_perception.patches.point_features`), with an ensemble of small multi-layer
+perceptrons fitted with different seeds on different subsets of the points, whose softmax
+outputs are averaged: a single network's confident mistakes (a few far points given another
+region's label) are mostly its own, so the mean is right where one member is wrong.
+The members are trained with scikit-learn on the same rendered, ground-truth-labelled views as
+the SVM and stored as plain arrays (``.npz``, ``allow_pickle=False``), evaluated in numpy.
 """
 
 from __future__ import annotations
@@ -34,12 +37,14 @@ class PointMlp:
     biases: tuple[FloatArray, ...]
 
     def logits(self, x: FloatArray) -> FloatArray:
-        h = (np.asarray(x, dtype=np.float64) - self.mean) / self.scale
+        """The output layer, computed in float32 (several times faster than float64 here; the
+        probabilities differ by about 1e-5)."""
+        h = ((np.asarray(x, dtype=np.float64) - self.mean) / self.scale).astype(np.float32)
         for k, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
-            h = h @ w + b
+            h = h @ w.astype(np.float32, copy=False) + b.astype(np.float32, copy=False)
             if k < len(self.weights) - 1:
-                h = np.maximum(h, 0.0)
-        return h
+                np.maximum(h, 0.0, out=h)
+        return h.astype(np.float64)
 
     def probabilities(self, x: FloatArray) -> FloatArray:
         """Softmax over the classes (columns in ``classes`` order)."""
@@ -50,32 +55,78 @@ class PointMlp:
     def predict(self, x: FloatArray) -> npt.NDArray[np.int64]:
         return self.classes[np.argmax(self.logits(x), axis=1)]
 
+    def arrays(self, prefix: str = "") -> dict[str, np.ndarray]:
+        """The perceptron as named arrays (what :class:`PointEnsemble` saves)."""
+        out = {f"{prefix}{k}": getattr(self, k) for k in ("classes", "mean", "scale")}
+        for k, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
+            out[f"{prefix}w_{k}"], out[f"{prefix}b_{k}"] = w, b
+        return out
+
+    @classmethod
+    def from_arrays(cls, f: Any, prefix: str = "") -> PointMlp:
+        """The perceptron whose arrays ``f`` (an open ``.npz``) holds under ``prefix``."""
+        n = sum(1 for k in f.files if k.startswith(f"{prefix}w_"))
+        return cls(
+            classes=f[f"{prefix}classes"],
+            mean=f[f"{prefix}mean"],
+            scale=f[f"{prefix}scale"],
+            weights=tuple(f[f"{prefix}w_{k}"] for k in range(n)),
+            biases=tuple(f[f"{prefix}b_{k}"] for k in range(n)),
+        )
+
+
+@dataclass(frozen=True)
+class PointEnsemble:
+    """Perceptrons over the same features and classes; probabilities are their mean."""
+
+    members: tuple[PointMlp, ...]
+
+    def __post_init__(self) -> None:
+        if not self.members:
+            raise ValueError("an ensemble needs at least one member")
+        first = self.members[0]
+        for m in self.members[1:]:
+            if m.mean.shape != first.mean.shape or not np.array_equal(m.classes, first.classes):
+                raise ValueError("ensemble members differ in their features or classes")
+
+    @property
+    def classes(self) -> npt.NDArray[np.int64]:
+        return self.members[0].classes
+
+    @property
+    def n_features(self) -> int:
+        return int(self.members[0].mean.shape[0])
+
+    def probabilities(self, x: FloatArray) -> FloatArray:
+        """The members' mean softmax (columns in ``classes`` order)."""
+        return np.mean([m.probabilities(x) for m in self.members], axis=0)
+
+    def predict(self, x: FloatArray) -> npt.NDArray[np.int64]:
+        return self.classes[np.argmax(self.probabilities(x), axis=1)]
+
     def save(self, path: Path, meta: dict[str, Any] | None = None) -> None:
+        """One ``.npz``: member j's arrays under the prefix ``j/``, and the JSON ``meta``."""
         arrays: dict[str, np.ndarray] = {
-            "classes": self.classes,
-            "mean": self.mean,
-            "scale": self.scale,
+            "n_members": np.array(len(self.members)),
             "meta": np.frombuffer(json.dumps(meta or {}).encode(), dtype=np.uint8),
         }
-        for k, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
-            arrays[f"w_{k}"], arrays[f"b_{k}"] = w, b
+        for j, m in enumerate(self.members):
+            arrays.update(m.arrays(f"{j}/"))
         buf = io.BytesIO()
         np.savez_compressed(buf, **arrays)  # type: ignore[arg-type]
         atomic_write_bytes(path, buf.getvalue())
 
     @classmethod
-    def load(cls, path: Path) -> tuple[PointMlp, dict[str, Any]]:
+    def load(cls, path: Path) -> tuple[PointEnsemble, dict[str, Any]]:
+        """A saved ensemble (or a single perceptron saved without member prefixes)."""
         with np.load(path, allow_pickle=False) as f:
-            n = sum(1 for k in f.files if k.startswith("w_"))
-            model = cls(
-                classes=f["classes"],
-                mean=f["mean"],
-                scale=f["scale"],
-                weights=tuple(f[f"w_{k}"] for k in range(n)),
-                biases=tuple(f[f"b_{k}"] for k in range(n)),
-            )
+            if "n_members" in f.files:
+                n = int(f["n_members"])
+                members = tuple(PointMlp.from_arrays(f, f"{j}/") for j in range(n))
+            else:
+                members = (PointMlp.from_arrays(f),)
             meta = json.loads(bytes(f["meta"]).decode() or "{}")
-        return model, meta
+        return cls(members), meta
 
 
 def fit_point_mlp(
@@ -111,3 +162,22 @@ def fit_point_mlp(
         weights=tuple(np.asarray(w) for w in clf.coefs_),
         biases=tuple(np.asarray(b) for b in clf.intercepts_),
     )
+
+
+def fit_point_ensemble(
+    x: FloatArray,
+    y: npt.NDArray[np.int64],
+    members: int = 3,
+    points_per_member: int | None = None,
+    seed: int = 0,
+    **kwargs: Any,
+) -> PointEnsemble:
+    """``members`` perceptrons (:func:`fit_point_mlp`), member j with seed ``seed + j`` on its
+    own seeded random subset of ``points_per_member`` rows (all rows when None)."""
+    rng = np.random.default_rng(seed)
+    fitted = []
+    for j in range(members):
+        n = len(x) if points_per_member is None else min(len(x), points_per_member)
+        idx = rng.choice(len(x), n, replace=False) if n < len(x) else np.arange(len(x))
+        fitted.append(fit_point_mlp(x[idx], y[idx], seed=seed + j, **kwargs))
+    return PointEnsemble(tuple(fitted))

@@ -71,7 +71,9 @@ class TrainPerceptionConfig:
     cnn: bool = True  # train the CNN
     region_instances: int = 10  # instances per class for the SVM
     refine_instances: int = 60  # instances per class for the refiner (seeds 100..)
-    refine_points: int = 600_000  # refiner: training points (a seeded subset, 800 per view)
+    refine_points: int = 600_000  # refiner: training points per member (a seeded subset of the
+    # 800 per view)
+    refine_members: int = 3  # refiner: perceptrons in its ensemble (seeds 100.., mean output)
     n_episodes: int = 1500  # CNN: scene episodes (one new object instance each)
     views: int = 2  # CNN: head-camera views per episode (rest posture, then jittered)
     test_episodes: int = 210  # CNN: held-out episodes (unseen instances), one view each
@@ -139,6 +141,7 @@ class TrainPerception:
                     n_instances=c.refine_instances,
                     seed=100 + c.seed,
                     max_points=c.refine_points,
+                    members=c.refine_members,
                     progress=lambda i, n: bar.update(t, completed=i, total=n, info=""),
                 )
                 meta = {
@@ -147,6 +150,8 @@ class TrainPerception:
                     "svm": svm_path.name,
                     "n_views": ref.n_views,
                     "n_points": ref.n_points,
+                    "members": c.refine_members,
+                    "points_per_member": min(c.refine_points, ref.n_points),
                     "train_accuracy": ref.train_accuracy,
                 }
                 ref.model.save(out / "regions_refine.npz", meta)

@@ -42,7 +42,7 @@ from graspaff_perception.patches import (
     point_features,
     segment_target,
 )
-from graspaff_perception.refine import PointMlp, fit_point_mlp
+from graspaff_perception.refine import PointEnsemble, fit_point_ensemble
 from graspaff_perception.scene_data import LabelledFrame, SceneRenderer, labelled_frames, plan
 from graspaff_perception.svm import RbfSvm, fit_rbf_svm
 
@@ -120,7 +120,7 @@ def point_dataset(
 
 @dataclass
 class RefinerTrainResult:
-    model: PointMlp
+    model: PointEnsemble
     n_views: int
     n_points: int
     train_accuracy: float
@@ -133,10 +133,12 @@ def train_region_refiner(
     config: PatchesConfig | None = None,
     classes: Sequence[str] | None = None,
     max_points: int = 600_000,
+    members: int = 3,
     progress: Progress | None = None,
 ) -> RefinerTrainResult:
-    """Render ``n_instances`` views per class (instance seeds ``seed..``), fit the refiner on
-    at most ``max_points`` of their points (a seeded random subset)."""
+    """Render ``n_instances`` views per class (instance seeds ``seed..``) and fit the refiner's
+    ``members`` perceptrons, each on its own seeded random subset of at most ``max_points`` of
+    their points."""
     config = config or PatchesConfig()
     classes = list(classes or load_catalogue())
     xs, ys = [], []
@@ -150,10 +152,9 @@ def train_region_refiner(
         if progress:
             progress(k + 1, total)
     x, y = np.concatenate(xs), np.concatenate(ys)
-    idx = rng.choice(len(x), min(len(x), max_points), replace=False)
-    model = fit_point_mlp(x[idx], y[idx], seed=seed)
-    acc = float((model.predict(x[idx]) == y[idx]).mean())
-    return RefinerTrainResult(model, len(xs), len(idx), acc)
+    model = fit_point_ensemble(x, y, members, points_per_member=max_points, seed=seed)
+    acc = float((model.predict(x) == y).mean())  # over all the rendered points
+    return RefinerTrainResult(model, len(xs), len(x), acc)
 
 
 @dataclass

@@ -1,6 +1,7 @@
 import numpy as np
+import pytest
 from graspaff_perception.patches import N_POINT_FEATURES, Decomposition, point_features
-from graspaff_perception.refine import PointMlp, fit_point_mlp
+from graspaff_perception.refine import PointEnsemble, fit_point_ensemble, fit_point_mlp
 
 
 def test_numpy_mlp_matches_its_training_and_round_trips(tmp_path) -> None:
@@ -10,13 +11,34 @@ def test_numpy_mlp_matches_its_training_and_round_trips(tmp_path) -> None:
     mlp = fit_point_mlp(x, y, hidden=(16,), max_iter=200, batch_size=32)
     assert (mlp.predict(x) == y).mean() > 0.97
     path = tmp_path / "r.npz"
-    mlp.save(path, {"note": "test"})
-    back, meta = PointMlp.load(path)
-    assert meta == {"note": "test"}
+    PointEnsemble((mlp,)).save(path, {"note": "test"})
+    back, meta = PointEnsemble.load(path)
+    assert meta == {"note": "test"} and len(back.members) == 1
     np.testing.assert_array_equal(back.predict(x), mlp.predict(x))
     prob = mlp.probabilities(x)
     np.testing.assert_allclose(prob.sum(axis=1), 1.0)
     np.testing.assert_array_equal(mlp.classes[prob.argmax(axis=1)], mlp.predict(x))
+
+
+def test_ensemble_averages_its_members_and_round_trips(tmp_path) -> None:
+    rng = np.random.default_rng(3)
+    x = np.vstack([rng.normal(m, 0.8, (150, 4)) for m in (0, 1, 2)])
+    y = np.repeat([1, 2, 3], 150)
+    ens = fit_point_ensemble(x, y, members=3, points_per_member=300, seed=7, hidden=(8,))
+    assert len(ens.members) == 3 and ens.n_features == 4
+    prob = ens.probabilities(x)
+    mean = np.mean([m.probabilities(x) for m in ens.members], axis=0)
+    np.testing.assert_allclose(prob, mean)  # the members' mean softmax
+    np.testing.assert_array_equal(ens.predict(x), ens.classes[prob.argmax(axis=1)])
+    a, b = ens.members[0].probabilities(x), ens.members[1].probabilities(x)
+    assert not np.allclose(a, b)  # different seeds and subsets: different members
+    path = tmp_path / "e.npz"
+    ens.save(path, {"members": 3})
+    back, meta = PointEnsemble.load(path)
+    assert meta == {"members": 3}
+    np.testing.assert_allclose(back.probabilities(x), prob)
+    with pytest.raises(ValueError, match="differ"):
+        PointEnsemble((ens.members[0], fit_point_mlp(x[:, :3], y, hidden=(4,), max_iter=5)))
 
 
 def test_point_features_follow_the_canonical_frame() -> None:
@@ -49,3 +71,14 @@ def test_full_resolution_points_take_their_nearest_down_sampled_point() -> None:
     np.testing.assert_allclose(x[:, 5:8], own[:, 5:8])  # the normal comes from the neighbour
     np.testing.assert_allclose(x[:, 3], near[:, 2] / pts[:, 2].max())  # its own height
     np.testing.assert_array_equal(x[:, N_POINT_FEATURES:], own[:, N_POINT_FEATURES:])
+
+
+def test_a_single_perceptron_file_without_members_loads_as_one(tmp_path) -> None:
+    rng = np.random.default_rng(4)
+    x = rng.normal(size=(90, 3))
+    mlp = fit_point_mlp(x, np.repeat([1, 2, 3], 30), hidden=(4,), max_iter=5)
+    path = tmp_path / "old.npz"  # the layout of refiner files before ensembles
+    np.savez(path, **mlp.arrays(), meta=np.frombuffer(b"{}", dtype=np.uint8))
+    back, meta = PointEnsemble.load(path)
+    assert len(back.members) == 1 and meta == {}
+    np.testing.assert_allclose(back.probabilities(x), mlp.probabilities(x))

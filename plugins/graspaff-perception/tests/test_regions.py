@@ -208,7 +208,7 @@ def test_refiner_is_optional_and_a_missing_one_is_a_no_result(tmp_path) -> None:
 
 
 def test_unusable_model_files_are_named_in_the_no_result(tmp_path) -> None:
-    from graspaff_perception.refine import fit_point_mlp
+    from graspaff_perception.refine import PointEnsemble, fit_point_mlp
 
     broken = tmp_path / "broken.npz"
     broken.write_bytes(b"not a zip archive")
@@ -216,7 +216,8 @@ def test_unusable_model_files_are_named_in_the_no_result(tmp_path) -> None:
     assert isinstance(got, NoResult) and got.reason == "no model" and str(broken) in got.detail
     rng = np.random.default_rng(0)
     other = tmp_path / "other.npz"  # a refiner fitted on 4 features: the SVM gives 19
-    fit_point_mlp(rng.normal(size=(60, 4)), np.repeat([1, 2, 3], 20), (4,), max_iter=5).save(other)
+    small = fit_point_mlp(rng.normal(size=(60, 4)), np.repeat([1, 2, 3], 20), (4,), max_iter=5)
+    PointEnsemble((small,)).save(other)
     got = Patches(PatchesConfig(refiner=str(other)))(box_scene_frame())
     assert isinstance(got, NoResult) and "takes 4 features, expected 19" in got.detail
 
@@ -249,6 +250,21 @@ def test_clean_components_trusts_confident_pieces_and_drops_unsure_regions() -> 
     assert (clean_components(pts, labels, 0.003, **kw)[spot] == 1).all()
     unsure[spot] = 0.97
     assert (clean_components(pts, labels, 0.003, **kw)[spot] == 3).all()
+
+
+def test_a_region_of_specks_keeps_them_all() -> None:
+    # a ball's lowest band seen edge-on: a speck of 5 points and 4 single points 1 cm apart
+    rng = np.random.default_rng(7)
+    body = rng.uniform(0, 0.05, (1500, 3)) * [1, 1, 0.02]  # one piece at 3 mm
+    speck = np.column_stack([np.linspace(0.0, 0.002, 5), np.full(5, -0.002), np.zeros(5)])
+    single = np.column_stack([[0.01, 0.02, 0.03, 0.04], np.full(4, -0.002), np.zeros(4)])
+    pts = np.vstack([body, speck, single])
+    labels = np.array([1] * 1500 + [3] * 9)
+    kw = {"confidence": np.full(len(pts), 0.7), "max_confidence": 0.8}
+    cleaned = clean_components(pts, labels, 0.003, **kw)
+    assert (cleaned[1500:1505] == 3).all() and (cleaned[1505:] == 1).all()  # singles are strays
+    kept = clean_components(pts, labels, 0.003, min_main=6, **kw)
+    assert (kept == labels).all()  # its largest piece is under 6 points: none is a stray
 
 
 def test_an_isolated_stray_takes_its_nearest_label() -> None:

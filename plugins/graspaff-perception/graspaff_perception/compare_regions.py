@@ -28,8 +28,13 @@ from graspaff_perception.frames import with_truth
 from graspaff_perception.metrics import SHAPE_CONTEXT
 from graspaff_perception.patches import Patches, PatchesConfig
 from graspaff_perception.svm import atomic_write_text
+from graspaff_perception.tasks import (
+    CONTEXTS,
+    EVAL_INSTANCE_OFFSET,
+    EVAL_PLAN_SEED,
+    EvalPerceptionConfig,
+)
 
-CONTEXTS = ("cubic", "cylindrical", "irregular", "spherical")
 KINDS: dict[str, type] = {"int": int, "float": float, "bool": bool, "str": str}
 
 
@@ -80,7 +85,8 @@ def compare(
         raise ValueError("; ".join(f"variant {n}: {e}" for n, e in errors.items()))
     cat = load_catalogue()
     items = plan(n_images, plan_seed, instance_offset)
-    renderer = SceneRenderer(640, 480, Jitter(max_distractors=3))
+    ev = EvalPerceptionConfig()  # the eval task's camera and distractors
+    renderer = SceneRenderer(ev.width, ev.height, Jitter(max_distractors=ev.max_distractors))
     per_ctx: dict[str, dict[str, list[float]]] = {n: {c: [] for c in CONTEXTS} for n in impls}
     per_class: dict[str, dict[str, list[float]]] = {n: {} for n in impls}
     frames = labelled_frames(items, plan_seed, renderer)
@@ -117,8 +123,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--n-images", type=int, default=90)
     p.add_argument("--json", type=Path, help="write the results here")
     args = p.parse_args(argv)
-    from graspaff_perception.tasks import EVAL_INSTANCE_OFFSET, EVAL_PLAN_SEED
-
     if args.eval_seed is not None:
         plan_seed = EVAL_PLAN_SEED + args.eval_seed
         offset = EVAL_INSTANCE_OFFSET + 1000 * args.eval_seed

@@ -175,9 +175,9 @@ def fit_point_ensemble(
     """``members`` perceptrons (:func:`fit_point_mlp`), member j with seed ``seed + j`` on its
     own seeded random subset of ``points_per_member`` rows (all rows when None)."""
     rng = np.random.default_rng(seed)
+    n = len(x) if points_per_member is None else min(len(x), points_per_member)
     fitted = []
     for j in range(members):
-        n = len(x) if points_per_member is None else min(len(x), points_per_member)
         idx = rng.choice(len(x), n, replace=False) if n < len(x) else np.arange(len(x))
         fitted.append(fit_point_mlp(x[idx], y[idx], seed=seed + j, **kwargs))
     return PointEnsemble(tuple(fitted))

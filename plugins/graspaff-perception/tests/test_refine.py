@@ -39,6 +39,8 @@ def test_ensemble_averages_its_members_and_round_trips(tmp_path) -> None:
     np.testing.assert_allclose(back.probabilities(x), prob)
     with pytest.raises(ValueError, match="differ"):
         PointEnsemble((ens.members[0], fit_point_mlp(x[:, :3], y, hidden=(4,), max_iter=5)))
+    with pytest.raises(ValueError, match="at least one member"):
+        PointEnsemble(())
 
 
 def test_point_features_follow_the_canonical_frame() -> None:

@@ -42,7 +42,7 @@ from graspaff_perception.scene_data import Jitter, SceneRenderer, labelled_frame
 from graspaff_perception.svm import atomic_write_bytes, atomic_write_text
 
 Progress = Callable[[int, int], None]
-DATA_VERSION = "5"
+DATA_VERSION = "6"
 
 
 def cache_dir() -> Path:

@@ -629,12 +629,14 @@ def _spatula(rng, size):
 
 @builder("stapler", fill=0.5)
 def _stapler(rng, size):
+    # the head (region 1) is a raised housing over the staple channel, 25 % taller than the
+    # arm: the stapler is not symmetric end to end
     L, w, h = _jit(rng, size[0]), _jit(rng, size[1]), _jit(rng, size[2])
-    hb = 0.3 * h
+    hb, ha = 0.3 * h, 0.7 * h
     parts = [
         Part(box([L, w, hb], [0, 0, hb / 2]), 3),
-        Part(box([0.7 * L, 0.85 * w, h - hb], [-0.15 * L, 0, hb + (h - hb) / 2]), 2),
-        Part(box([0.3 * L, 0.85 * w, h - hb], [0.35 * L, 0, hb + (h - hb) / 2]), 1),
+        Part(box([0.7 * L, 0.85 * w, ha], [-0.15 * L, 0, hb + ha / 2]), 2),
+        Part(box([0.3 * L, 0.85 * w, 1.25 * ha], [0.35 * L, 0, hb + 1.25 * ha / 2]), 1),
     ]
     return parts, {"length": L, "width": w, "height": h}
 

@@ -159,7 +159,8 @@ def test_region_labels_are_observable_from_shape():
         mouse = build_object("mouse", seed)
         top = max((p for p in mouse.parts if not p.visual_only), key=lambda p: p.mesh.bounds[1][2])
         assert top.region == 2  # the hump is the shell, at the back
-        for name in ("phone", "remote"):  # the raised end is region 1 (top edge, emitter)
+        for name in ("phone", "remote", "stapler"):  # the raised end is region 1 (top edge,
+            # emitter, head)
             parts = [p for p in build_object(name, seed).parts if not p.visual_only]
             assert max(parts, key=lambda p: p.mesh.bounds[1][2]).region == 1
     split = 0  # pieces of bumps on a seam

@@ -496,7 +496,9 @@ def point_features(
 ) -> FloatArray:
     """Per point: its shape context (``N_POINT_FEATURES`` columns: position along / across /
     up, radial distance, normal, the height and width profile at its place along the object,
-    the object's extents), then the SVM decision values of its patch.
+    the object's extents), then the SVM decision values of its patch.  Across is signed (the
+    position and the normal's component): the frame's u is turned towards the taller end, so
+    v = up × u tells an object's two long sides apart (a towel's hanging loop is on one).
 
     The points are the decomposition's own (down-sampled) ones, or ``points`` (full
     resolution), each taking the normal and the patch of its ``nearest`` down-sampled point;
@@ -522,12 +524,12 @@ def point_features(
         [
             local[:, 0] / sc.half_u,
             (local[:, 0] - sc.lo[0]) / ext[0],
-            np.abs(local[:, 1]) / sc.half_v,
+            local[:, 1] / sc.half_v,
             local[:, 2] / sc.height,
             radial / sc.rmax,
             nloc[:, 2],
             nloc[:, 0],
-            np.abs(nloc[:, 1]),
+            nloc[:, 1],
             np.einsum("ij,ij->i", nloc[:, :2], rdir),
             sc.prof_h[bins] / sc.height,
             sc.prof_w[bins] / ext[1],

@@ -28,20 +28,27 @@ from graspaff_perception.svm import atomic_write_bytes
 
 @dataclass(frozen=True)
 class PointMlp:
-    """A ReLU multi-layer perceptron over standardised features (softmax output)."""
+    """A ReLU multi-layer perceptron over standardised features (softmax output).
+
+    Its layers are float32 (several times faster than float64 here; the probabilities differ
+    by about 1e-5): those given in float64 are converted once."""
 
     classes: npt.NDArray[np.int64]
     mean: FloatArray
     scale: FloatArray
-    weights: tuple[FloatArray, ...]
-    biases: tuple[FloatArray, ...]
+    weights: tuple[npt.NDArray[np.float32], ...]
+    biases: tuple[npt.NDArray[np.float32], ...]
+
+    def __post_init__(self) -> None:
+        for name in ("weights", "biases"):
+            layers = tuple(np.asarray(a, dtype=np.float32) for a in getattr(self, name))
+            object.__setattr__(self, name, layers)
 
     def logits(self, x: FloatArray) -> FloatArray:
-        """The output layer, computed in float32 (several times faster than float64 here; the
-        probabilities differ by about 1e-5)."""
+        """The output layer (standardised in float64, then float32 throughout)."""
         h = ((np.asarray(x, dtype=np.float64) - self.mean) / self.scale).astype(np.float32)
         for k, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
-            h = h @ w.astype(np.float32, copy=False) + b.astype(np.float32, copy=False)
+            h = h @ w + b
             if k < len(self.weights) - 1:
                 np.maximum(h, 0.0, out=h)
         return h.astype(np.float64)

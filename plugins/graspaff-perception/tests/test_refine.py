@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 from graspaff_perception.patches import N_POINT_FEATURES, Decomposition, point_features
-from graspaff_perception.refine import PointEnsemble, fit_point_ensemble, fit_point_mlp
+from graspaff_perception.refine import PointEnsemble, PointMlp, fit_point_ensemble, fit_point_mlp
 
 
 def test_numpy_mlp_matches_its_training_and_round_trips(tmp_path) -> None:
@@ -18,6 +18,20 @@ def test_numpy_mlp_matches_its_training_and_round_trips(tmp_path) -> None:
     prob = mlp.probabilities(x)
     np.testing.assert_allclose(prob.sum(axis=1), 1.0)
     np.testing.assert_array_equal(mlp.classes[prob.argmax(axis=1)], mlp.predict(x))
+    assert {a.dtype for a in (*mlp.weights, *mlp.biases, *back.members[0].weights)} == {
+        np.dtype(np.float32)
+    }
+
+
+def test_float64_layers_are_kept_in_float32_and_agree_with_float64() -> None:
+    rng = np.random.default_rng(5)
+    w = (rng.normal(size=(4, 6)), rng.normal(size=(6, 3)))
+    b = (rng.normal(size=6), rng.normal(size=3))
+    mlp = PointMlp(np.array([1, 2, 3]), np.zeros(4), np.ones(4), w, b)
+    assert mlp.weights[0].dtype == np.float32 and mlp.biases[1].dtype == np.float32
+    x = rng.normal(size=(50, 4))
+    exact = np.maximum(x @ w[0] + b[0], 0.0) @ w[1] + b[1]
+    np.testing.assert_allclose(mlp.logits(x), exact, rtol=1e-4, atol=1e-4)
 
 
 def test_ensemble_averages_its_members_and_round_trips(tmp_path) -> None:
@@ -57,6 +71,7 @@ def test_point_features_follow_the_canonical_frame() -> None:
     np.testing.assert_allclose(x[:, 1].max(), 1.0)
     np.testing.assert_array_equal(x[:, N_POINT_FEATURES:], scores[patch])  # the patch's scores
     np.testing.assert_allclose(x[:, 5], 1.0)  # normal's up component
+    np.testing.assert_allclose(x[:, 2], pts[:, 1] / np.abs(pts[:, 1]).max())  # signed across
 
 
 def test_full_resolution_points_take_their_nearest_down_sampled_point() -> None:

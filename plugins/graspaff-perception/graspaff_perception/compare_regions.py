@@ -28,12 +28,7 @@ from graspaff_perception.frames import with_truth
 from graspaff_perception.metrics import SHAPE_CONTEXT
 from graspaff_perception.patches import Patches, PatchesConfig
 from graspaff_perception.svm import atomic_write_text
-from graspaff_perception.tasks import (
-    CONTEXTS,
-    EVAL_INSTANCE_OFFSET,
-    EVAL_PLAN_SEED,
-    EvalPerceptionConfig,
-)
+from graspaff_perception.tasks import CONTEXTS, eval_frames, eval_set, run_regions
 
 KINDS: dict[str, type] = {"int": int, "float": float, "bool": bool, "str": str}
 
@@ -76,7 +71,6 @@ def compare(
     n_images: int,
 ) -> dict[str, Any]:
     """Per variant: mean 3-D d_h per shape context, their sum, and each class's views."""
-    from graspaff_perception.scene_data import Jitter, SceneRenderer, labelled_frames, plan
     from graspaff_perception.train_regions import view_hausdorff
 
     impls = {name: Patches(config) for name, config in variants}
@@ -84,19 +78,14 @@ def compare(
     if errors:
         raise ValueError("; ".join(f"variant {n}: {e}" for n, e in errors.items()))
     cat = load_catalogue()
-    items = plan(n_images, plan_seed, instance_offset)
-    ev = EvalPerceptionConfig()  # the eval task's camera and distractors
-    renderer = SceneRenderer(ev.width, ev.height, Jitter(max_distractors=ev.max_distractors))
     per_ctx: dict[str, dict[str, list[float]]] = {n: {c: [] for c in CONTEXTS} for n in impls}
     per_class: dict[str, dict[str, list[float]]] = {n: {} for n in impls}
-    frames = labelled_frames(items, plan_seed, renderer)
-    for (_scene, name, _inst), lfs in zip(items, frames, strict=True):
-        if not lfs:
+    for name, lf in eval_frames(n_images, plan_seed, instance_offset):
+        if lf is None:
             continue
-        lf = lfs[0]
         frame = with_truth(lf.frame, lf.truth())
         for variant, impl in impls.items():
-            regions, info = impl.run(frame)
+            regions, info = run_regions(impl, frame)
             got = view_hausdorff(lf, regions, info)
             if got is not None:
                 per_ctx[variant][SHAPE_CONTEXT[cat[name].shape]].append(got[0])
@@ -124,8 +113,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--json", type=Path, help="write the results here")
     args = p.parse_args(argv)
     if args.eval_seed is not None:
-        plan_seed = EVAL_PLAN_SEED + args.eval_seed
-        offset = EVAL_INSTANCE_OFFSET + 1000 * args.eval_seed
+        plan_seed, offset = eval_set(args.eval_seed)
     else:
         plan_seed, offset = args.plan_seed, args.instance_offset
     try:

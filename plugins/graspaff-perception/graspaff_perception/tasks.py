@@ -18,7 +18,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -28,9 +28,10 @@ from omegaconf import DictConfig
 
 from graspaff.catalogue import VOCABULARY, load_catalogue
 from graspaff.registry import ConfigError, RunContext
-from graspaff.types import ATTRIBUTES, Labels, NoResult, Regions
+from graspaff.types import ATTRIBUTES, CameraFrame, Labels, NoResult, Regions
 from graspaff_perception.frames import with_truth
 from graspaff_perception.metrics import PAPER_HAUSDORFF, SHAPE_CONTEXT
+from graspaff_perception.scene_data import LabelledFrame
 from graspaff_perception.svm import atomic_write_bytes, atomic_write_text
 
 RESULT_FILE = "perception_eval.json"
@@ -235,12 +236,45 @@ def _nan_to_none(x: float) -> float | None:
     return None if math.isnan(x) else x
 
 
+def eval_set(seed: int) -> tuple[int, int]:
+    """``eval.seed=S``'s plan seed and first instance seed."""
+    return EVAL_PLAN_SEED + seed, EVAL_INSTANCE_OFFSET + 1000 * seed
+
+
+def eval_frames(
+    n_images: int,
+    plan_seed: int,
+    instance_offset: int,
+    config: EvalPerceptionConfig | None = None,
+) -> Iterator[tuple[str, LabelledFrame | None]]:
+    """The frames of an eval set, one per planned episode in plan order: the target's class
+    and its labelled frame, None when the target was out of view.  Rendered with the eval
+    camera and distractors of ``config``; :func:`eval_set` gives ``eval.seed``'s seeds."""
+    from graspaff_perception.scene_data import Jitter, SceneRenderer, labelled_frames, plan
+
+    c = config or EvalPerceptionConfig()
+    renderer = SceneRenderer(c.width, c.height, Jitter(max_distractors=c.max_distractors))
+    items = plan(n_images, plan_seed, instance_offset)
+    for (_scene, name, _inst), lfs in zip(
+        items, labelled_frames(items, plan_seed, renderer), strict=True
+    ):
+        yield name, (lfs[0] if lfs else None)
+
+
+def run_regions(impl: Any, frame: CameraFrame) -> tuple[Regions | NoResult, dict[str, Any]]:
+    """A ``regions`` implementation's result and its diagnostics (``{}`` from one that has no
+    ``run`` method giving them)."""
+    if hasattr(impl, "run"):
+        got: tuple[Regions | NoResult, dict[str, Any]] = impl.run(frame)
+        return got
+    return impl(frame), {}
+
+
 class EvalPerception:
     def __init__(self, config: EvalPerceptionConfig) -> None:
         self.config = config
 
     def __call__(self, cfg: DictConfig, ctx: RunContext) -> dict[str, Any]:
-        from graspaff_perception.scene_data import Jitter, SceneRenderer, labelled_frames, plan
         from graspaff_perception.train_regions import view_hausdorff
 
         seed, n_images = _eval_node(cfg)
@@ -248,8 +282,6 @@ class EvalPerception:
         perception = ctx.registries["perception"].build(cfg.perception or "cnn")
         regions_impl = ctx.registries["regions"].build(cfg.regions or "patches")
         cat = load_catalogue()
-        renderer = SceneRenderer(c.width, c.height, Jitter(max_distractors=c.max_distractors))
-        items = plan(n_images, EVAL_PLAN_SEED + seed, EVAL_INSTANCE_OFFSET + 1000 * seed)
         conf = {a: np.zeros((len(VOCABULARY[a]),) * 2, np.int64) for a in ATTRIBUTES}
         correct = {a: 0 for a in ATTRIBUTES}
         n_labelled = 0
@@ -259,14 +291,11 @@ class EvalPerception:
         figure_items: list[dict[str, Any]] = []
         with _progress(ctx, "eval_perception") as bar:
             t = bar.add_task("render + perceive", total=n_images, info="")
-            for (_scene, name, _inst), lfs in zip(
-                items, labelled_frames(items, EVAL_PLAN_SEED + seed, renderer), strict=True
-            ):
-                if not lfs:
+            for name, lf in eval_frames(n_images, *eval_set(seed), c):
+                if lf is None:
                     failures["target out of view"] = failures.get("target out of view", 0) + 1
                     bar.update(t, advance=1, info=name)
                     continue
-                lf = lfs[0]
                 cls = cat[name]
                 frame = with_truth(lf.frame, lf.truth())
                 labels = perception(frame)
@@ -278,10 +307,7 @@ class EvalPerception:
                         p, y = labels.best(a), lf.values[a]
                         correct[a] += int(p == y)
                         conf[a][VOCABULARY[a].index(y), VOCABULARY[a].index(p)] += 1
-                if hasattr(regions_impl, "run"):
-                    regions, info = regions_impl.run(frame)
-                else:
-                    regions, info = regions_impl(frame), {}
+                regions, info = run_regions(regions_impl, frame)
                 if isinstance(regions, NoResult):
                     failures[str(regions)] = failures.get(str(regions), 0) + 1
                 got = view_hausdorff(lf, regions, info)

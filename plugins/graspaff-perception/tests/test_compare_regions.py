@@ -50,3 +50,23 @@ def test_identical_variants_score_alike_on_the_same_frames(tmp_path) -> None:
     assert got["plan_seed"] == 7 and got["n_images"] == 2
     direct = compare([parse_variant("a=")], 7, 30_000, 2)
     assert direct["a"]["hausdorff"] == a["hausdorff"]
+
+
+def test_run_regions_gives_diagnostics_only_where_the_stage_has_them() -> None:
+    from graspaff_perception.tasks import eval_set, run_regions
+
+    from graspaff.types import NoResult
+
+    none = NoResult("regionsFromCloud", "no object")
+
+    class Plain:
+        def __call__(self, frame: object) -> NoResult:
+            return none
+
+    class WithRun(Plain):
+        def run(self, frame: object) -> tuple[NoResult, dict[str, int]]:
+            return none, {"patches": 3}
+
+    assert run_regions(Plain(), None) == (none, {})  # type: ignore[arg-type]
+    assert run_regions(WithRun(), None) == (none, {"patches": 3})  # type: ignore[arg-type]
+    assert eval_set(0) == (500, 20_000) and eval_set(2) == (502, 22_000)

@@ -21,7 +21,7 @@ import time
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from omegaconf import DictConfig
@@ -31,8 +31,10 @@ from graspaff.registry import ConfigError, RunContext
 from graspaff.types import ATTRIBUTES, CameraFrame, Labels, NoResult, Regions
 from graspaff_perception.frames import with_truth
 from graspaff_perception.metrics import PAPER_HAUSDORFF, SHAPE_CONTEXT
-from graspaff_perception.scene_data import LabelledFrame
 from graspaff_perception.svm import atomic_write_bytes, atomic_write_text
+
+if TYPE_CHECKING:  # the simulator's frames are imported only when a task renders
+    from graspaff_perception.scene_data import LabelledFrame
 
 RESULT_FILE = "perception_eval.json"
 CONTEXTS = ("cubic", "cylindrical", "irregular", "spherical")

@@ -22,7 +22,8 @@ Following the paper (Sec. IV-B), on the head camera's cloud:
 4. **Refine** (``refine=true``): every full-resolution point gets its own label from its shape
    context and its nearest down-sampled point's patch's SVM scores
    (:mod:`graspaff_perception.refine`), so boundaries may cut patches; small disconnected
-   pieces of a region that the refiner was unsure of join the region around them.
+   pieces of a region that the refiner was unsure of join the region around them, and so do
+   islands: small pieces that another region rings in the image at their own depth.
 5. Points with one label form that :class:`Region`; its dominant plane's normal (outward,
    towards the camera side) and centroid come along for ``extractGraspPose``.
 """
@@ -37,6 +38,7 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+from scipy import ndimage
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import ConvexHull, QhullError, cKDTree
@@ -97,6 +99,9 @@ class PatchesConfig:
     # (a thin band seen edge-on is specks, none of them its main piece)
     region_min_share: float = 0.03  # a whole region under this share of the points is a stray
     region_min_confidence: float = 0.6  # if the refiner's mean probability is under this
+    fill_islands: bool = True  # a small piece that other regions ring in the image at its own
+    # depth (no background, no depth step around it) takes their label, however sure
+    island_ring_px: int = 2  # width of the ring of pixels looked at around a piece
     seed: int = 0
 
 
@@ -621,6 +626,16 @@ class Patches:
                 self.config.region_min_confidence,
                 self.config.component_min_main,
             )
+        if self.config.fill_islands:
+            point_labels = fill_islands(
+                pts,
+                target.pixels,
+                point_labels,
+                np.asarray(frame.depth).shape,
+                self.config.component_radius_m,
+                self.config.island_ring_px,
+                self.config.component_max_stray,
+            )
         info["point_labels"] = point_labels
         eye = frame.extrinsics[:3, 3]
         return regions_from_labels(pts, point_labels, eye, self.config.min_patch_points), info
@@ -720,6 +735,70 @@ def clean_components(
                 continue
             if conf[idx[c]].mean() <= max_confidence:
                 relabel(idx[c], r)
+    return labels
+
+
+def fill_islands(
+    points: FloatArray,
+    pixels: npt.NDArray[np.int64],
+    labels: npt.NDArray[np.int64],
+    shape: tuple[int, ...],
+    radius: float,
+    ring: int = 2,
+    max_share: float = 0.05,
+) -> npt.NDArray[np.int64]:
+    """Give each island the label most common around it.
+
+    An island is a piece of a region in the image (8-connected pixels of one label, not the
+    region's largest piece, under ``max_share`` of the points) whose ring of ``ring`` pixels
+    is all target pixels, each within ``2.5 * radius`` of the piece in 3-D.  A true small
+    piece of a region is seen past an edge (its ring touches the background or the image's
+    border) or through a gap (a depth step); a piece that other surfaces surround at its own
+    depth is a mislabel, however sure the labeller was of it.  It takes the label most common
+    in its ring, other than its own.  ``pixels`` are the points' (row, column) in an image of
+    ``shape``."""
+    labels = labels.copy()
+    # work in the target's image box grown by the ring (clipped at the image's border)
+    top, left = np.maximum(pixels.min(axis=0) - ring, 0)
+    bottom, right = np.minimum(pixels.max(axis=0) + ring + 1, shape[:2])
+    h, w = bottom - top, right - left
+    rows, cols = pixels[:, 0] - top, pixels[:, 1] - left
+    index = np.full((h, w), -1, np.int64)
+    index[rows, cols] = np.arange(len(points))
+    image = np.zeros((h, w), np.int64)
+    image[rows, cols] = labels
+    square = np.ones((2 * ring + 1,) * 2, bool)
+    for r in (1, 2, 3):
+        pieces, n = ndimage.label(image == r, structure=np.ones((3, 3), bool))
+        if n < 2:
+            continue
+        sizes = np.bincount(pieces.ravel(), minlength=n + 1)[1:]
+        largest = int(np.argmax(sizes)) + 1
+        for k, (rows, cols) in enumerate(ndimage.find_objects(pieces), start=1):
+            if k == largest or sizes[k - 1] > max_share * len(points):
+                continue
+            r0, r1, c0, c1 = (
+                rows.start - ring,
+                rows.stop + ring,
+                cols.start - ring,
+                cols.stop + ring,
+            )
+            if r0 < 0 or c0 < 0 or r1 > h or c1 > w:
+                continue  # at the image's border: what lies beyond was not seen
+            window = (slice(r0, r1), slice(c0, c1))
+            piece = pieces[window] == k
+            around = index[window][ndimage.binary_dilation(piece, square) & ~piece]
+            if (around < 0).any():
+                continue  # seen past an edge
+            members = index[window][piece]
+            gap, _ = cKDTree(points[members]).query(points[around])
+            if gap.max() > 2.5 * radius:
+                continue  # seen through a gap
+            others = labels[around]
+            others = others[others != r]
+            if len(others):
+                labels[members] = np.bincount(others, minlength=4).argmax()
+                image[window][piece] = labels[members[0]]
     return labels
 
 

@@ -10,6 +10,7 @@ from graspaff_perception.patches import (
     canonical_frame,
     clean_components,
     decompose,
+    fill_islands,
     footprint_axes,
     patch_features,
     segment_target,
@@ -275,3 +276,43 @@ def test_an_isolated_stray_takes_its_nearest_label() -> None:
     labels = np.array([2] * 300 + [1] * 100 + [1])
     cleaned = clean_components(pts, labels, 0.003)
     assert cleaned[-1] == 2  # its nearest points are region 2's
+
+
+def _grid_object() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A flat object on pixels rows 5-34 x columns 5-34 of a 40 x 40 image, 2 mm apart:
+    region 3 along its top rows, region 1 elsewhere."""
+    rows, cols = np.meshgrid(np.arange(5, 35), np.arange(5, 35), indexing="ij")
+    pixels = np.column_stack([rows.ravel(), cols.ravel()])
+    points = np.column_stack([pixels[:, 1] * 0.002, pixels[:, 0] * 0.002, np.zeros(len(pixels))])
+    labels = np.where(pixels[:, 0] < 13, 3, 1)
+    return points, pixels, labels
+
+
+def _block(pixels: np.ndarray, rows: range, cols: range) -> np.ndarray:
+    return np.isin(pixels[:, 0], rows) & np.isin(pixels[:, 1], cols)
+
+
+def test_fill_islands_relabels_a_piece_ringed_by_one_region() -> None:
+    points, pixels, labels = _grid_object()
+    island = _block(pixels, range(24, 27), range(18, 21))
+    labels[island] = 3  # ringed by region 1 at its own depth: a mislabel
+    filled = fill_islands(points, pixels, labels, (40, 40), radius=0.003)
+    assert (filled[island] == 1).all()
+    assert (filled[~island] == labels[~island]).all()  # the main pieces are untouched
+
+
+def test_fill_islands_keeps_pieces_seen_past_an_edge_or_through_a_gap() -> None:
+    points, pixels, labels = _grid_object()
+    edge = _block(pixels, range(32, 35), range(18, 21))  # touches the silhouette (row 34)
+    step = _block(pixels, range(22, 25), range(10, 13))
+    labels[edge | step] = 3
+    points[step, 2] -= 0.03  # 3 cm behind the surface around it: seen through a hole
+    filled = fill_islands(points, pixels, labels, (40, 40), radius=0.003)
+    assert (filled == labels).all()
+    # a piece at the image's own edge: what lies beyond it was not seen
+    pixels = pixels - 5  # the object fills the 30 x 30 image
+    labels = np.where(pixels[:, 0] >= 22, 3, 1)
+    cut = _block(pixels, range(0, 3), range(10, 13))
+    labels[cut] = 3
+    filled = fill_islands(points, pixels, labels, (30, 30), radius=0.003)
+    assert (filled[cut] == 3).all()

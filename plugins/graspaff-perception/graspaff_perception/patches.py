@@ -758,6 +758,8 @@ def fill_islands(
     in its ring, other than its own.  ``pixels`` are the points' (row, column) in an image of
     ``shape``."""
     labels = labels.copy()
+    if not len(points):
+        return labels
     # work in the target's image box grown by the ring (clipped at the image's border)
     top, left = np.maximum(pixels.min(axis=0) - ring, 0)
     bottom, right = np.minimum(pixels.max(axis=0) + ring + 1, shape[:2])
@@ -774,15 +776,11 @@ def fill_islands(
             continue
         sizes = np.bincount(pieces.ravel(), minlength=n + 1)[1:]
         largest = int(np.argmax(sizes)) + 1
-        for k, (rows, cols) in enumerate(ndimage.find_objects(pieces), start=1):
+        for k, (box_rows, box_cols) in enumerate(ndimage.find_objects(pieces), start=1):
             if k == largest or sizes[k - 1] > max_share * len(points):
                 continue
-            r0, r1, c0, c1 = (
-                rows.start - ring,
-                rows.stop + ring,
-                cols.start - ring,
-                cols.stop + ring,
-            )
+            r0, r1 = box_rows.start - ring, box_rows.stop + ring
+            c0, c1 = box_cols.start - ring, box_cols.stop + ring
             if r0 < 0 or c0 < 0 or r1 > h or c1 > w:
                 continue  # at the image's border: what lies beyond was not seen
             window = (slice(r0, r1), slice(c0, c1))
@@ -797,8 +795,9 @@ def fill_islands(
             others = labels[around]
             others = others[others != r]
             if len(others):
-                labels[members] = np.bincount(others, minlength=4).argmax()
-                image[window][piece] = labels[members[0]]
+                new = np.bincount(others, minlength=4).argmax()
+                labels[members] = new
+                image[window][piece] = new  # later regions see the island filled
     return labels
 
 

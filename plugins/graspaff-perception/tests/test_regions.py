@@ -316,3 +316,10 @@ def test_fill_islands_keeps_pieces_seen_past_an_edge_or_through_a_gap() -> None:
     labels[cut] = 3
     filled = fill_islands(points, pixels, labels, (30, 30), radius=0.003)
     assert (filled[cut] == 3).all()
+
+
+def test_fill_islands_on_no_points_returns_no_labels() -> None:
+    empty = fill_islands(
+        np.zeros((0, 3)), np.zeros((0, 2), np.int64), np.zeros(0, np.int64), (4, 4), 0.003
+    )
+    assert empty.shape == (0,)

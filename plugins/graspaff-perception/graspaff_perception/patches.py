@@ -24,6 +24,9 @@ Following the paper (Sec. IV-B), on the head camera's cloud:
    (:mod:`graspaff_perception.refine`), so boundaries may cut patches; small disconnected
    pieces of a region that the refiner was unsure of join the region around them, and so do
    islands: small pieces that another region rings in the image at their own depth.
+   With ``context=true`` (default) a second ensemble re-labels every point from its refiner
+   inputs and the refiner's probabilities around it in the image and in 3-D (auto-context),
+   before those clean-ups.
 5. Points with one label form that :class:`Region`; its dominant plane's normal (outward,
    towards the camera side) and centroid come along for ``extractGraspPose``.
 """
@@ -53,7 +56,7 @@ from graspaff_perception.geometry import (
     ransac_plane,
     voxel_downsample,
 )
-from graspaff_perception.refine import PointEnsemble
+from graspaff_perception.refine import PointEnsemble, context_features, n_context_features
 from graspaff_perception.svm import RbfSvm
 
 STAGE = "regionsFromCloud"
@@ -61,6 +64,7 @@ UP = np.array([0.0, 0.0, 1.0])
 MODEL_DIR = Path(__file__).resolve().parent / "models"
 DEFAULT_SVM = MODEL_DIR / "regions_svm.npz"
 DEFAULT_REFINER = MODEL_DIR / "regions_refine.npz"
+DEFAULT_CONTEXT = MODEL_DIR / "regions_context.npz"
 
 
 @dataclass
@@ -69,6 +73,9 @@ class PatchesConfig:
     model: str = ""  # SVM file (.npz); empty: the shipped models/regions_svm.npz
     refine: bool = True  # point-wise labels from the refiner (else every point takes its patch's)
     refiner: str = ""  # refiner file (.npz); empty: the shipped models/regions_refine.npz
+    context: bool = True  # re-label the refiner's points from their neighbours' probabilities
+    context_model: str = ""  # its file (.npz); empty: the shipped models/regions_context.npz
+    context_weight: float = 0.5  # its probabilities' weight against the refiner's (mean of both)
     # segmentation without the mask
     support_threshold_m: float = 0.006
     max_support_tilt_deg: float = 20.0
@@ -554,6 +561,7 @@ class Patches:
         self.config = config
         self.svm: RbfSvm | None = None
         self.refiner: PointEnsemble | None = None
+        self.context: PointEnsemble | None = None
         self.model_error = ""  # why the stage cannot run (missing or unusable model files)
         path = Path(config.model) if config.model else DEFAULT_SVM
         if not path.exists():
@@ -566,27 +574,53 @@ class Patches:
             return
         if not config.refine:
             return
-        rpath = Path(config.refiner) if config.refiner else DEFAULT_REFINER
-        if not rpath.exists():
-            self.model_error = (
-                f"no region refiner at {rpath}; run `graspaff task=train_perception "
-                "task.cnn=false` or set regions.refine=false"
-            )
+        n_scores = len(self.svm.classes)
+        self.refiner = self._ensemble(
+            Path(config.refiner) if config.refiner else DEFAULT_REFINER,
+            "region refiner",
+            N_POINT_FEATURES + n_scores,
+            f"{N_POINT_FEATURES} per point + {n_scores} SVM scores of {path.name}",
+            "regions.refine",
+        )
+        if self.refiner is None or not config.context:
             return
+        n_context = n_context_features(len(self.refiner.classes))
+        self.context = self._ensemble(
+            Path(config.context_model) if config.context_model else DEFAULT_CONTEXT,
+            "region context model",
+            self.refiner.n_features + n_context,
+            f"the refiner's {self.refiner.n_features} inputs + {n_context} context features",
+            "regions.context",
+        )
+        if self.context is not None and not np.array_equal(
+            self.context.classes, self.refiner.classes
+        ):
+            self.model_error = (
+                f"region context model {config.context_model or DEFAULT_CONTEXT} gives regions "
+                f"{self.context.classes.tolist()}, the refiner {self.refiner.classes.tolist()}"
+            )
+            self.context = None
+
+    def _ensemble(
+        self, path: Path, what: str, n_features: int, layout: str, switch: str
+    ) -> PointEnsemble | None:
+        """The ensemble saved at ``path``, or None with :attr:`model_error` saying why."""
+        retrain = "run `graspaff task=train_perception task.cnn=false`"
+        if not path.exists():
+            self.model_error = f"no {what} at {path}; {retrain} or set {switch}=false"
+            return None
         try:
-            self.refiner, _ = PointEnsemble.load(rpath)
+            model, _ = PointEnsemble.load(path)
         except (OSError, ValueError, KeyError, zipfile.BadZipFile) as exc:
-            self.model_error = f"unreadable region refiner {rpath}: {type(exc).__name__}: {exc}"
-            return
-        expected = N_POINT_FEATURES + len(self.svm.classes)
-        if self.refiner.n_features != expected:
+            self.model_error = f"unreadable {what} {path}: {type(exc).__name__}: {exc}"
+            return None
+        if model.n_features != n_features:
             self.model_error = (
-                f"region refiner {rpath} takes {self.refiner.n_features} features, expected "
-                f"{expected} ({N_POINT_FEATURES} per point + {len(self.svm.classes)} SVM "
-                f"scores of {path.name}); retrain it with `graspaff task=train_perception "
-                "task.cnn=false`"
+                f"{what} {path} takes {model.n_features} features, expected {n_features} "
+                f"({layout}); {retrain}"
             )
-            self.refiner = None
+            return None
+        return model
 
     def __call__(self, frame: CameraFrame) -> Regions | NoResult:
         try:
@@ -645,8 +679,8 @@ class Patches:
     ) -> tuple[Decomposition, npt.NDArray[np.int64], FloatArray]:
         """Decompose the target's points and label every (full-resolution) point: the SVM label
         of its nearest down-sampled point's patch, or the refiner's from the point's own
-        features and that patch's SVM scores.  Also each label's confidence (the refiner's
-        probability; 0 for SVM labels)."""
+        features and that patch's SVM scores, re-read by the context model when there is one.
+        Also each label's confidence (the last model's probability; 0 for SVM labels)."""
         assert self.svm is not None
         pts = target.points
         dec = decompose(
@@ -658,10 +692,37 @@ class Patches:
         scores = self.svm.decision(patch_features(dec))
         _, near = cKDTree(dec.points).query(pts, k=1)
         if self.refiner is not None:
-            prob = self.refiner.probabilities(point_features(dec, scores, pts, near))
-            return dec, self.refiner.classes[np.argmax(prob, axis=1)], prob.max(axis=1)
+            x = point_features(dec, scores, pts, near)
+            prob = self.refiner.probabilities(x)
+            classes = self.refiner.classes
+            if self.context is None:
+                return dec, classes[np.argmax(prob, axis=1)], prob.max(axis=1)
+            ctx = context_features(pts, target.pixels, prob)
+            w = self.config.context_weight
+            mixed = w * self.context.probabilities(np.hstack([x, ctx])) + (1 - w) * prob
+            labels = keep_regions(
+                classes[np.argmax(prob, axis=1)],
+                classes[np.argmax(mixed, axis=1)],
+                self.config.min_patch_points,
+            )
+            return dec, labels, mixed[np.arange(len(pts)), np.searchsorted(classes, labels)]
         labels = self.svm.classes[np.argmax(scores, axis=1)][dec.patch[near]]
         return dec, labels, np.zeros(len(pts))
+
+
+def keep_regions(
+    before: npt.NDArray[np.int64], after: npt.NDArray[np.int64], min_points: int
+) -> npt.NDArray[np.int64]:
+    """``after`` (a re-labelling of ``before``), except that a region that had at least
+    ``min_points`` points before and has fewer after keeps its points: the context stage may
+    move a region's boundary but not take the region away (a thin band seen edge-on is a
+    region, and a missing one costs the most in d_h)."""
+    out = after.copy()
+    for r in np.unique(before):
+        was = before == r
+        if was.sum() >= min_points and (after == r).sum() < min_points:
+            out[was] = r
+    return out
 
 
 def regions_from_labels(

@@ -9,6 +9,15 @@ outputs are averaged: a single network's confident mistakes (a few far points gi
 region's label) are mostly its own, so the mean is right where one member is wrong.
 The members are trained with scikit-learn on the same rendered, ground-truth-labelled views as
 the SVM and stored as plain arrays (``.npz``, ``allow_pickle=False``), evaluated in numpy.
+
+The context stage (``context=true``) is auto-context (Tu & Bai, "Auto-context and its
+application to high-level vision tasks", CVPR 2008): a second ensemble of the same kind reads
+every point's refiner inputs together with the refiner's probabilities around it
+(:func:`context_features`: in image windows round its pixel and over its nearest points in
+3-D, with how much of the window the target fills and how far its neighbours are), and gives
+the final probabilities.  It is trained on views the refiner has not seen, so it learns where
+the refiner's mistakes lie: a confident pixel of another region at an edge, inside a region
+that surrounds it, is one; a thin band that the geometry says is there is not.
 """
 
 from __future__ import annotations
@@ -21,9 +30,61 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+from scipy.ndimage import uniform_filter
+from scipy.spatial import cKDTree
 
 from graspaff.types import FloatArray
 from graspaff_perception.svm import atomic_write_bytes
+
+#: Half-widths (pixels) of the image windows, and the number of nearest points in 3-D, over
+#: which :func:`context_features` averages the refiner's probabilities.
+CONTEXT_WINDOWS_PX = (1, 3)
+CONTEXT_NEIGHBOURS = 8
+
+
+def n_context_features(n_classes: int) -> int:
+    """Columns of :func:`context_features` for ``n_classes`` probability columns."""
+    return n_classes * (2 + len(CONTEXT_WINDOWS_PX)) + len(CONTEXT_WINDOWS_PX) + 2
+
+
+def context_features(
+    points: FloatArray, pixels: npt.NDArray[np.int64], prob: FloatArray
+) -> FloatArray:
+    """The context stage's inputs for every target point, from the refiner's probabilities
+    ``prob`` (N, C) of the points (N, 3) at ``pixels`` (N, 2; ``(v, u)``).
+
+    Per point: its own probabilities; for each window of :data:`CONTEXT_WINDOWS_PX` the mean
+    probabilities over the target pixels in the (2w+1)² window round its pixel and the share
+    of the window they fill (below 1 at the silhouette); the mean probabilities of its
+    :data:`CONTEXT_NEIGHBOURS` nearest points in 3-D; and the distances to its nearest and
+    to its farthest of those neighbours, each over the object's median (above 1 where the
+    surface is seen edge-on or past a depth step)."""
+    prob = np.asarray(prob, dtype=np.float64)
+    n, c = prob.shape
+    if n == 0:
+        return np.zeros((0, n_context_features(c)))
+    v, u = pixels[:, 0], pixels[:, 1]
+    pad = max(CONTEXT_WINDOWS_PX) + 1
+    vv, uu = v - v.min() + pad, u - u.min() + pad
+    canvas = np.zeros((c + 1, vv.max() + pad + 1, uu.max() + pad + 1))
+    canvas[0, vv, uu] = 1.0
+    canvas[1:, vv, uu] = prob.T
+    cols = [prob]
+    for w in CONTEXT_WINDOWS_PX:
+        mean = uniform_filter(canvas, size=(1, 2 * w + 1, 2 * w + 1), mode="constant")
+        fill = mean[0, vv, uu]
+        cols += [mean[1:, vv, uu].T / np.maximum(fill, 1e-12)[:, None], fill[:, None]]
+    k = min(CONTEXT_NEIGHBOURS + 1, n)
+    dist, near = cKDTree(points).query(points, k=k)
+    dist, near = dist.reshape(n, k), near.reshape(n, k)
+    if k > 1:
+        cols.append(prob[near[:, 1:]].mean(axis=1))
+        spacing = [dist[:, 1], dist[:, -1]]
+    else:  # a single point is its own neighbourhood
+        cols.append(prob)
+        spacing = [np.ones(n), np.ones(n)]
+    cols += [(d / max(float(np.median(d)), 1e-12))[:, None] for d in spacing]
+    return np.hstack(cols)
 
 
 @dataclass(frozen=True)

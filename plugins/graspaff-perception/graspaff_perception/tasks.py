@@ -1,8 +1,10 @@
 """``task=train_perception`` and ``task=eval_perception``.
 
-``graspaff task=train_perception`` renders the datasets, trains the region SVM and the CNN and
-writes ``models/regions_svm.npz``, ``models/cnn.pt`` and ``models/cnn.json`` (the model card)
-into the package (or ``task.output``), with progress bars.
+``graspaff task=train_perception`` renders the datasets, trains the region models (the SVM on
+request, the point-wise refiner, the context model) and the CNN and writes
+``models/regions_svm.npz``, ``models/regions_refine.npz``, ``models/regions_context.npz``,
+``models/cnn.pt`` and ``models/cnn.json`` (the model card) into the package (or
+``task.output``), with progress bars.
 
 ``graspaff task=eval_perception eval.seed=S eval.n_images=N`` takes ``N`` head-camera frames
 of unseen instances (instance seeds ``20_000 + 1000·S + i``) in the simulator's scenes, cycling
@@ -77,6 +79,10 @@ class TrainPerceptionConfig:
     refine_points: int = 600_000  # refiner: training points per member (a seeded subset of the
     # 800 per view)
     refine_members: int = 3  # refiner: perceptrons in its ensemble (seeds 100.., mean output)
+    context: bool = True  # train the regions' context model (on the refiner in use)
+    context_instances: int = 20  # instances per class for it (seeds 200..: not the refiner's)
+    context_points: int = 500_000  # context model: training points per member (of 2 000 a view)
+    context_members: int = 3  # context model: perceptrons in its ensemble (seeds 200.., mean)
     n_episodes: int = 1500  # CNN: scene episodes (one new object instance each)
     views: int = 2  # CNN: head-camera views per episode (rest posture, then jittered)
     test_episodes: int = 210  # CNN: held-out episodes (unseen instances), one view each
@@ -95,7 +101,8 @@ class TrainPerception:
         import torch
 
         from graspaff_perception import cnn as cnn_mod
-        from graspaff_perception.patches import DEFAULT_SVM
+        from graspaff_perception.patches import DEFAULT_REFINER, DEFAULT_SVM
+        from graspaff_perception.refine import PointEnsemble
         from graspaff_perception.svm import RbfSvm
         from graspaff_perception.train_cnn import (
             DatasetSpec,
@@ -109,11 +116,17 @@ class TrainPerception:
         )
         from graspaff_perception.train_regions import (
             save_region_svm,
+            train_region_context,
             train_region_refiner,
             train_region_svm,
         )
 
         c = self.config
+        if c.context and c.refine_instances > 100:
+            raise ConfigError(
+                f"task.refine_instances={c.refine_instances}: the refiner's instance seeds "
+                f"(100..) would reach the context model's (200..); at most 100"
+            )
         torch.set_num_threads(c.threads)
         out = Path(c.output) if c.output else cnn_mod.MODEL_DIR
         result: dict[str, Any] = {"output": str(out)}
@@ -159,6 +172,34 @@ class TrainPerception:
                 }
                 ref.model.save(out / "regions_refine.npz", meta)
                 result["refine"] = meta
+            if c.context:
+                svm_path = out / "regions_svm.npz" if c.regions else DEFAULT_SVM
+                refiner_path = out / "regions_refine.npz" if c.refine else DEFAULT_REFINER
+                svm, _ = RbfSvm.load(svm_path)
+                refiner, _ = PointEnsemble.load(refiner_path)
+                t = bar.add_task("region context model: render + points", total=None, info="")
+                got = train_region_context(
+                    svm,
+                    refiner,
+                    n_instances=c.context_instances,
+                    seed=200 + c.seed,
+                    max_points=c.context_points,
+                    members=c.context_members,
+                    progress=lambda i, n: bar.update(t, completed=i, total=n, info=""),
+                )
+                meta = {
+                    "n_instances": c.context_instances,
+                    "seed": 200 + c.seed,
+                    "svm": svm_path.name,
+                    "refiner": refiner_path.name,
+                    "n_views": got.n_views,
+                    "n_points": got.n_points,
+                    "members": c.context_members,
+                    "points_per_member": min(c.context_points, got.n_points),
+                    "train_accuracy": got.train_accuracy,
+                }
+                got.model.save(out / "regions_context.npz", meta)
+                result["context"] = meta
             if c.cnn:
                 train_spec = DatasetSpec(n_episodes=c.n_episodes, views=c.views, seed=c.seed)
                 test_spec = DatasetSpec(

@@ -8,7 +8,8 @@ the majority ground-truth region of its points (from the models' per-part region
 The point-wise refiner (:mod:`graspaff_perception.refine`) is trained on views rendered the
 same way (its own instance seeds), on a seeded subset of every view's full-resolution target
 points (as it labels them at run time), each with the ground-truth region of its pixel, the
-shipped SVM's patch scores as inputs.
+shipped SVM's patch scores as inputs.  The context model is trained the same way on the
+refiner's inputs and the context features of its probabilities, on instance seeds of its own.
 Evaluation uses unseen instance seeds (``10_000 + ...``) and reports d_h per shape context.
 """
 
@@ -42,7 +43,7 @@ from graspaff_perception.patches import (
     point_features,
     segment_target,
 )
-from graspaff_perception.refine import PointEnsemble, fit_point_ensemble
+from graspaff_perception.refine import PointEnsemble, context_features, fit_point_ensemble
 from graspaff_perception.scene_data import LabelledFrame, SceneRenderer, labelled_frames, plan
 from graspaff_perception.svm import RbfSvm, fit_rbf_svm
 
@@ -104,16 +105,25 @@ def point_dataset(
     svm: RbfSvm,
     per_view: int = 800,
     rng: np.random.Generator | None = None,
+    refiner: PointEnsemble | None = None,
 ) -> tuple[FloatArray, np.ndarray] | None:
-    """Refiner features and ground-truth region of (at most ``per_view``, a random subset of)
-    the full-resolution target points of one view, as the refiner sees them at run time."""
+    """Features and ground-truth region of (at most ``per_view``, a random subset of) the
+    full-resolution target points of one view, as the refiner sees them at run time, or with
+    ``refiner`` as the context model sees them (the refiner's inputs, then the context
+    features of its probabilities on all the view's points)."""
     got = _decomposed_view(lf, config)
     if got is None:
         return None
     target, dec, truth = got
     rng = rng or np.random.default_rng(0)
     idx = rng.choice(len(truth), min(per_view, len(truth)), replace=False)
-    x = point_features(dec, svm.decision(patch_features(dec)), target.points[idx])
+    scores = svm.decision(patch_features(dec))
+    if refiner is None:
+        x = point_features(dec, scores, target.points[idx])
+    else:
+        x = point_features(dec, scores, target.points)
+        prob = refiner.probabilities(x)
+        x = np.hstack([x, context_features(target.points, target.pixels, prob)])[idx]
     y = truth[idx]
     return x[y > 0], y[y > 0]
 
@@ -126,6 +136,40 @@ class RefinerTrainResult:
     train_accuracy: float
 
 
+def _fit_points(
+    svm: RbfSvm,
+    n_instances: int,
+    seed: int,
+    config: PatchesConfig | None,
+    classes: Sequence[str] | None,
+    max_points: int,
+    members: int,
+    progress: Progress | None,
+    per_view: int,
+    refiner: PointEnsemble | None = None,
+    **fit: Any,
+) -> RefinerTrainResult:
+    """Render ``n_instances`` views per class (instance seeds ``seed..``), collect
+    :func:`point_dataset`'s points and fit an ensemble of ``members`` perceptrons, each on
+    its own seeded random subset of at most ``max_points`` of them."""
+    config = config or PatchesConfig()
+    classes = list(classes or load_catalogue())
+    xs, ys = [], []
+    total = n_instances * len(classes)
+    rng = np.random.default_rng(seed)
+    for k, lf in enumerate(views(classes, range(seed, seed + n_instances), seed)):
+        got = point_dataset(lf, config, svm, per_view, rng, refiner)
+        if got is not None and len(got[1]):
+            xs.append(got[0])
+            ys.append(got[1])
+        if progress:
+            progress(k + 1, total)
+    x, y = np.concatenate(xs), np.concatenate(ys)
+    model = fit_point_ensemble(x, y, members, points_per_member=max_points, seed=seed, **fit)
+    acc = float((model.predict(x) == y).mean())  # over all the rendered points
+    return RefinerTrainResult(model, len(xs), len(x), acc)
+
+
 def train_region_refiner(
     svm: RbfSvm,
     n_instances: int = 10,
@@ -136,25 +180,39 @@ def train_region_refiner(
     members: int = 3,
     progress: Progress | None = None,
 ) -> RefinerTrainResult:
-    """Render ``n_instances`` views per class (instance seeds ``seed..``) and fit the refiner's
-    ``members`` perceptrons, each on its own seeded random subset of at most ``max_points`` of
-    their points."""
-    config = config or PatchesConfig()
-    classes = list(classes or load_catalogue())
-    xs, ys = [], []
-    total = n_instances * len(classes)
-    rng = np.random.default_rng(seed)
-    for k, lf in enumerate(views(classes, range(seed, seed + n_instances), seed)):
-        got = point_dataset(lf, config, svm, rng=rng)
-        if got is not None and len(got[1]):
-            xs.append(got[0])
-            ys.append(got[1])
-        if progress:
-            progress(k + 1, total)
-    x, y = np.concatenate(xs), np.concatenate(ys)
-    model = fit_point_ensemble(x, y, members, points_per_member=max_points, seed=seed)
-    acc = float((model.predict(x) == y).mean())  # over all the rendered points
-    return RefinerTrainResult(model, len(xs), len(x), acc)
+    """The point-wise refiner: 800 points a view, perceptrons of 128-128-64 units."""
+    return _fit_points(
+        svm, n_instances, seed, config, classes, max_points, members, progress, per_view=800
+    )
+
+
+def train_region_context(
+    svm: RbfSvm,
+    refiner: PointEnsemble,
+    n_instances: int = 20,
+    seed: int = 200,
+    config: PatchesConfig | None = None,
+    classes: Sequence[str] | None = None,
+    max_points: int = 500_000,
+    members: int = 3,
+    progress: Progress | None = None,
+) -> RefinerTrainResult:
+    """The context model on ``refiner``'s probabilities: 2 000 points a view, perceptrons of
+    64-64 units.  Its instance seeds must be ones the refiner was not trained on, so that
+    the refiner makes there the mistakes it makes on new objects."""
+    return _fit_points(
+        svm,
+        n_instances,
+        seed,
+        config,
+        classes,
+        max_points,
+        members,
+        progress,
+        per_view=2000,
+        refiner=refiner,
+        hidden=(64, 64),
+    )
 
 
 @dataclass

@@ -99,3 +99,44 @@ def test_a_single_perceptron_file_without_members_loads_as_one(tmp_path) -> None
     back, meta = PointEnsemble.load(path)
     assert len(back.members) == 1 and meta == {}
     np.testing.assert_allclose(back.probabilities(x), mlp.probabilities(x))
+
+
+def test_context_features_average_the_probabilities_around_each_point() -> None:
+    from graspaff_perception.refine import context_features, n_context_features
+
+    # a 7x7 pixel patch of a plane (1 mm apart), region 1 but its centre pixel, region 2
+    v, u = np.mgrid[0:7, 0:7]
+    pixels = np.column_stack([v.ravel() + 40, u.ravel() + 60])
+    points = np.column_stack([u.ravel() * 1e-3, v.ravel() * 1e-3, np.zeros(49)])
+    prob = np.tile([1.0, 0.0, 0.0], (49, 1))
+    centre, corner = 24, 0
+    prob[centre] = [0.0, 1.0, 0.0]
+    got = context_features(points, pixels, prob)
+    assert got.shape == (49, n_context_features(3)) == (49, 3 * 4 + 4)
+    np.testing.assert_allclose(got[:, :3], prob)  # its own
+    # 3x3 window: the centre's mean over its 9 pixels, all of them the target's
+    np.testing.assert_allclose(got[centre, 3:6], [8 / 9, 1 / 9, 0])
+    assert got[centre, 6] == pytest.approx(1.0)
+    assert got[corner, 6] == pytest.approx(4 / 9)  # a corner pixel fills 4 of its 9
+    np.testing.assert_allclose(got[corner, 3:6], [1, 0, 0])
+    # 7x7 window: the centre sees the whole patch, 48 of region 1 and itself
+    np.testing.assert_allclose(got[centre, 7:10], [48 / 49, 1 / 49, 0])
+    assert got[centre, 10] == pytest.approx(1.0)
+    # its 8 nearest points in 3-D are its 8 grid neighbours, all region 1
+    np.testing.assert_allclose(got[centre, 11:14], [1, 0, 0])
+    assert got[centre + 1, 12] == pytest.approx(1 / 8)  # the centre is one of its neighbour's
+    # spacing: 1 mm everywhere on the grid, so the nearest neighbour is the median
+    np.testing.assert_allclose(got[:, 14], 1.0)
+    # a point seen past an edge, far from the rest, stands out
+    far = points.copy()
+    far[corner] += [0, 0, 0.02]
+    assert context_features(far, pixels, prob)[corner, 14] > 10
+
+
+def test_context_features_of_one_point_and_of_none() -> None:
+    from graspaff_perception.refine import context_features, n_context_features
+
+    one = context_features(np.zeros((1, 3)), np.array([[5, 5]]), np.array([[0.2, 0.3, 0.5]]))
+    assert one.shape == (1, n_context_features(3)) and np.isfinite(one).all()
+    none = context_features(np.zeros((0, 3)), np.zeros((0, 2), np.int64), np.zeros((0, 3)))
+    assert none.shape == (0, n_context_features(3))

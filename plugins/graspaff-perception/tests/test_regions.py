@@ -223,6 +223,36 @@ def test_unusable_model_files_are_named_in_the_no_result(tmp_path) -> None:
     assert isinstance(got, NoResult) and "takes 4 features, expected 19" in got.detail
 
 
+def test_context_model_is_optional_and_an_unusable_one_is_named(tmp_path) -> None:
+    from graspaff_perception.refine import PointEnsemble, fit_point_mlp
+
+    plain = Patches(PatchesConfig(context=False))
+    assert plain.context is None and isinstance(plain(box_scene_frame()), Regions)
+    got = Patches(PatchesConfig(context_model=str(tmp_path / "none.npz")))(box_scene_frame())
+    assert isinstance(got, NoResult) and got.reason == "no model"
+    assert "context model" in got.detail and "regions.context=false" in got.detail
+    rng = np.random.default_rng(0)
+    other = tmp_path / "other.npz"  # fitted on the refiner's 19 inputs only: 35 expected
+    small = fit_point_mlp(rng.normal(size=(60, 19)), np.repeat([1, 2, 3], 20), (4,), max_iter=5)
+    PointEnsemble((small,)).save(other)
+    got = Patches(PatchesConfig(context_model=str(other)))(box_scene_frame())
+    assert isinstance(got, NoResult) and "takes 19 features, expected 35" in got.detail
+
+
+def test_keep_regions_lets_the_context_move_a_boundary_but_not_remove_a_region() -> None:
+    from graspaff_perception.patches import keep_regions
+
+    before = np.array([1] * 20 + [2] * 8 + [3] * 3)
+    moved = np.array([1] * 22 + [2] * 6 + [1] * 3)  # region 2 shrinks to 6, region 3 goes
+    got = keep_regions(before, moved, 6)
+    np.testing.assert_array_equal(got[:28], moved[:28])  # 6 points are still a region
+    np.testing.assert_array_equal(got[28:], moved[28:])  # 3 points never were one
+    gone = np.array([1] * 25 + [2] * 3 + [1] * 3)  # region 2 down to 3 of its 8 points
+    got = keep_regions(before, gone, 6)
+    np.testing.assert_array_equal(got[20:28], 2)  # its 8 points are back
+    np.testing.assert_array_equal(got[:20], 1)
+
+
 def test_clean_components_trusts_confident_pieces_and_drops_unsure_regions() -> None:
     rng = np.random.default_rng(5)
     pts = np.vstack(

@@ -46,3 +46,29 @@ def test_scene_frames_labels_and_stages(renderer) -> None:
     if DEFAULT_WEIGHTS.exists():
         labels = CnnPerception(CnnConfig())(frame)
         assert isinstance(labels, Labels)
+
+
+def test_the_context_model_is_trained_on_what_it_sees_at_run_time(renderer) -> None:
+    from graspaff_perception.patches import Patches, PatchesConfig, keep_regions
+    from graspaff_perception.train_regions import point_dataset
+
+    lf = renderer.render("kitchen", "mug", 10_001, np.random.default_rng(1), views=1)[0]
+    config = PatchesConfig(clean_components=False, fill_islands=False)
+    stage = Patches(config)
+    assert stage.svm is not None and stage.refiner is not None and stage.context is not None
+    _, info = stage.run(lf.frame)
+    n = len(info["points"])
+    got = point_dataset(lf, config, stage.svm, n, np.random.default_rng(3), stage.refiner)
+    assert got is not None
+    x, y = got
+    assert x.shape[1] == stage.context.n_features and set(np.unique(y)) <= {1, 2, 3}
+    # the training rows are the run's points in a seeded order (those with a region)
+    order = np.random.default_rng(3).choice(n, n, replace=False)
+    truth = lf.region_mask[info["pixels"][:, 0], info["pixels"][:, 1]][order]
+    np.testing.assert_array_equal(y, truth[truth > 0])
+    assert (truth > 0).all()  # every target pixel has a region, so x holds every point
+    # the run's labels are those of the mean of both models' probabilities (regions kept)
+    refined = stage.refiner.probabilities(x[:, : stage.refiner.n_features])
+    mixed = 0.5 * stage.context.probabilities(x) + 0.5 * refined
+    labels = keep_regions(refined.argmax(1) + 1, mixed.argmax(1) + 1, config.min_patch_points)
+    np.testing.assert_array_equal(labels, info["point_labels"][order])

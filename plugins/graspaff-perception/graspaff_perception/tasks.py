@@ -37,6 +37,7 @@ from graspaff_perception.svm import atomic_write_bytes, atomic_write_text
 
 if TYPE_CHECKING:  # the simulator's frames are imported only when a task renders
     from graspaff_perception.scene_data import LabelledFrame
+    from graspaff_perception.train_regions import RefinerTrainResult
 
 RESULT_FILE = "perception_eval.json"
 CONTEXTS = ("cubic", "cylindrical", "irregular", "spherical")
@@ -91,6 +92,27 @@ class TrainPerceptionConfig:
     seed: int = 0
     threads: int = 2
     output: str = ""  # folder for the models; empty: the package's models/ (shipped)
+
+
+def _point_model_card(
+    got: RefinerTrainResult,
+    n_instances: int,
+    seed: int,
+    members: int,
+    max_points: int,
+    **models: str,
+) -> dict[str, Any]:
+    """The metadata saved with a refiner or context model: its data, the models it reads."""
+    return {
+        "n_instances": n_instances,
+        "seed": seed,
+        **models,
+        "n_views": got.n_views,
+        "n_points": got.n_points,
+        "members": members,
+        "points_per_member": min(max_points, got.n_points),
+        "train_accuracy": got.train_accuracy,
+    }
 
 
 class TrainPerception:
@@ -160,16 +182,14 @@ class TrainPerception:
                     members=c.refine_members,
                     progress=lambda i, n: bar.update(t, completed=i, total=n, info=""),
                 )
-                meta = {
-                    "n_instances": c.refine_instances,
-                    "seed": 100 + c.seed,
-                    "svm": svm_path.name,
-                    "n_views": ref.n_views,
-                    "n_points": ref.n_points,
-                    "members": c.refine_members,
-                    "points_per_member": min(c.refine_points, ref.n_points),
-                    "train_accuracy": ref.train_accuracy,
-                }
+                meta = _point_model_card(
+                    ref,
+                    c.refine_instances,
+                    100 + c.seed,
+                    c.refine_members,
+                    c.refine_points,
+                    svm=svm_path.name,
+                )
                 ref.model.save(out / "regions_refine.npz", meta)
                 result["refine"] = meta
             if c.context:
@@ -187,17 +207,15 @@ class TrainPerception:
                     members=c.context_members,
                     progress=lambda i, n: bar.update(t, completed=i, total=n, info=""),
                 )
-                meta = {
-                    "n_instances": c.context_instances,
-                    "seed": 200 + c.seed,
-                    "svm": svm_path.name,
-                    "refiner": refiner_path.name,
-                    "n_views": got.n_views,
-                    "n_points": got.n_points,
-                    "members": c.context_members,
-                    "points_per_member": min(c.context_points, got.n_points),
-                    "train_accuracy": got.train_accuracy,
-                }
+                meta = _point_model_card(
+                    got,
+                    c.context_instances,
+                    200 + c.seed,
+                    c.context_members,
+                    c.context_points,
+                    svm=svm_path.name,
+                    refiner=refiner_path.name,
+                )
                 got.model.save(out / "regions_context.npz", meta)
                 result["context"] = meta
             if c.cnn:

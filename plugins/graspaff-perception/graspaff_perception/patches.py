@@ -585,8 +585,9 @@ class Patches:
         if self.refiner is None or not config.context:
             return
         n_context = n_context_features(len(self.refiner.classes))
+        cpath = Path(config.context_model) if config.context_model else DEFAULT_CONTEXT
         self.context = self._ensemble(
-            Path(config.context_model) if config.context_model else DEFAULT_CONTEXT,
+            cpath,
             "region context model",
             self.refiner.n_features + n_context,
             f"the refiner's {self.refiner.n_features} inputs + {n_context} context features",
@@ -596,7 +597,7 @@ class Patches:
             self.context.classes, self.refiner.classes
         ):
             self.model_error = (
-                f"region context model {config.context_model or DEFAULT_CONTEXT} gives regions "
+                f"region context model {cpath} gives regions "
                 f"{self.context.classes.tolist()}, the refiner {self.refiner.classes.tolist()}"
             )
             self.context = None

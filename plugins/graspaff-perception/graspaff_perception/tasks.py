@@ -170,9 +170,10 @@ class TrainPerception:
                     "n_patches": res.n_patches,
                     "train_accuracy": res.train_accuracy,
                 }
-            if c.refine:
-                svm_path = out / "regions_svm.npz" if c.regions else DEFAULT_SVM
+            svm_path = out / "regions_svm.npz" if c.regions else DEFAULT_SVM
+            if c.refine or c.context:
                 svm, _ = RbfSvm.load(svm_path)
+            if c.refine:
                 t = bar.add_task("region refiner: render + points", total=None, info="")
                 ref = train_region_refiner(
                     svm,
@@ -192,11 +193,9 @@ class TrainPerception:
                 )
                 ref.model.save(out / "regions_refine.npz", meta)
                 result["refine"] = meta
-            if c.context:
-                svm_path = out / "regions_svm.npz" if c.regions else DEFAULT_SVM
+            if c.context:  # on the refiner just trained, else the shipped one
                 refiner_path = out / "regions_refine.npz" if c.refine else DEFAULT_REFINER
-                svm, _ = RbfSvm.load(svm_path)
-                refiner, _ = PointEnsemble.load(refiner_path)
+                refiner = ref.model if c.refine else PointEnsemble.load(refiner_path)[0]
                 t = bar.add_task("region context model: render + points", total=None, info="")
                 got = train_region_context(
                     svm,

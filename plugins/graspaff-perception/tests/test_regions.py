@@ -237,6 +237,12 @@ def test_context_model_is_optional_and_an_unusable_one_is_named(tmp_path) -> Non
     PointEnsemble((small,)).save(other)
     got = Patches(PatchesConfig(context_model=str(other)))(box_scene_frame())
     assert isinstance(got, NoResult) and "takes 19 features, expected 35" in got.detail
+    two = tmp_path / "two.npz"  # the right width, but regions 1 and 2 only
+    small = fit_point_mlp(rng.normal(size=(60, 35)), np.repeat([1, 2], 30), (4,), max_iter=5)
+    PointEnsemble((small,)).save(two)
+    got = Patches(PatchesConfig(context_model=str(two)))(box_scene_frame())
+    assert isinstance(got, NoResult) and got.reason == "no model"
+    assert "gives regions [1, 2], the refiner [1, 2, 3]" in got.detail
 
 
 def test_keep_regions_lets_the_context_move_a_boundary_but_not_remove_a_region() -> None:

@@ -71,3 +71,10 @@ def test_eval_rejects_unknown_eval_keys(tmp_path: Path) -> None:
 
     with pytest.raises(ConfigCompositionException, match="n_imgs"):
         run(["task=eval_perception", "eval.n_imgs=3"], tmp_path)
+
+
+def test_train_refuses_refiner_seeds_that_reach_the_context_models(tmp_path: Path) -> None:
+    from graspaff.registry import ConfigError
+
+    with pytest.raises(ConfigError, match="refine_instances=150"):
+        run(["task=train_perception", "task.refine_instances=150", "task.cnn=false"], tmp_path)

@@ -60,13 +60,30 @@ def finite_cloud(
 ) -> tuple[np.ndarray, np.ndarray]:
     """World points of the valid, finite depth pixels (under ``mask``) and their pixel indices
     ``(v, u)`` as an ``(N, 2)`` array."""
-    depth = np.asarray(frame.depth, dtype=np.float64)
+    if mask is None:
+        depth = np.asarray(frame.depth)
+        with np.errstate(invalid="ignore"):
+            v, u = np.nonzero(np.isfinite(depth) & (depth > 0))
+    else:
+        v, u = np.nonzero(mask)
+    return pixel_cloud(frame, v, u)
+
+
+def grid_pixels(rows: range, cols: range) -> tuple[np.ndarray, np.ndarray]:
+    """The pixels ``(v, u)`` of the grid ``rows`` x ``cols``, row by row (the order
+    ``np.nonzero`` gives a mask of them)."""
+    v, u = np.meshgrid(np.asarray(rows), np.asarray(cols), indexing="ij")
+    return v.ravel(), u.ravel()
+
+
+def pixel_cloud(frame: CameraFrame, v: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`finite_cloud` of the pixels ``(v[i], u[i])`` (in that order): only their depths
+    are read."""
+    depth = np.asarray(frame.depth)
+    z = depth[v, u].astype(np.float64)
     with np.errstate(invalid="ignore"):
-        valid = np.isfinite(depth) & (depth > 0)
-    if mask is not None:
-        valid &= mask
-    v, u = np.nonzero(valid)
-    z = depth[v, u]
+        valid = np.isfinite(z) & (z > 0)
+    v, u, z = v[valid], u[valid], z[valid]
     k = frame.intrinsics
     cam = np.stack(
         [(u - k[0, 2]) * z / k[0, 0], (v - k[1, 2]) * z / k[1, 1], z, np.ones_like(z)], 1

@@ -125,9 +125,9 @@ def euclidean_clusters(points: FloatArray, radius: float, min_size: int = 1) -> 
         (np.ones(len(pairs), dtype=np.int8), (pairs[:, 0], pairs[:, 1])), shape=(n, n)
     )
     _, labels = connected_components(graph, directed=False)
-    clusters = [np.flatnonzero(labels == k) for k in np.unique(labels)]
-    clusters = [c for c in clusters if len(c) >= min_size]
-    return sorted(clusters, key=len, reverse=True)
+    order = np.argsort(labels, kind="stable")  # each component's points in index order
+    clusters = np.split(order, np.cumsum(np.bincount(labels))[:-1])
+    return sorted((c for c in clusters if len(c) >= min_size), key=len, reverse=True)
 
 
 def estimate_normals(

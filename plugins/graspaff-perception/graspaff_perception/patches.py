@@ -47,7 +47,7 @@ from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 
 from graspaff.types import CameraFrame, FloatArray, NoResult, Region, Regions
-from graspaff_perception.frames import check_frame, finite_cloud
+from graspaff_perception.frames import check_frame, finite_cloud, grid_pixels, pixel_cloud
 from graspaff_perception.geometry import (
     Plane,
     estimate_normals,
@@ -65,6 +65,7 @@ MODEL_DIR = Path(__file__).resolve().parent / "models"
 DEFAULT_SVM = MODEL_DIR / "regions_svm.npz"
 DEFAULT_REFINER = MODEL_DIR / "regions_refine.npz"
 DEFAULT_CONTEXT = MODEL_DIR / "regions_context.npz"
+IntArray = npt.NDArray[np.int64]
 
 
 @dataclass
@@ -189,9 +190,8 @@ def segment_target(frame: CameraFrame, config: PatchesConfig) -> Target | NoResu
     # coarse to fine: plane and clusters on every ``coarse_stride``-th pixel, then the target
     # at full resolution inside the chosen cluster's image box
     step = max(1, config.coarse_stride)
-    grid = np.zeros(np.shape(frame.depth), bool)
-    grid[::step, ::step] = True
-    pts, pix = finite_cloud(frame, grid)
+    height, width = np.shape(frame.depth)
+    pts, pix = pixel_cloud(frame, *grid_pixels(range(0, height, step), range(0, width, step)))
     if len(pts) < config.min_object_points / step**2:
         return NoResult(STAGE, "empty cloud", f"{len(pts)} valid depth points (every {step}th)")
     eye = frame.extrinsics[:3, 3]
@@ -238,9 +238,11 @@ def segment_target(frame: CameraFrame, config: PatchesConfig) -> Target | NoResu
     target = pts[keep[best]]
     (v0, u0), (v1, u1) = pix[keep[best]].min(axis=0), pix[keep[best]].max(axis=0)
     pad = 2 * step
-    box = np.zeros_like(grid)
-    box[max(0, v0 - pad) : v1 + pad + 1, max(0, u0 - pad) : u1 + pad + 1] = True
-    pts, pix = finite_cloud(frame, box)
+    box = (
+        range(height)[max(0, v0 - pad) : v1 + pad + 1],
+        range(width)[max(0, u0 - pad) : u1 + pad + 1],
+    )
+    pts, pix = pixel_cloud(frame, *grid_pixels(*box))
     near = plane.distance(pts) > config.fine_lift_m
     reach = max(config.cluster_voxel_m * 1.5, config.cluster_radius_m)
     dist, _ = cKDTree(target).query(pts[near], k=1, distance_upper_bound=reach)
@@ -312,19 +314,48 @@ def canonical_frame(points: FloatArray, support_z: float) -> FloatArray:
     return m
 
 
-def _kmeans(x: FloatArray, k: int, rng: np.random.Generator, iters: int = 8) -> FloatArray:
-    """Lloyd's k-means with k-means++ seeding; returns the centres."""
-    centres = [x[rng.integers(len(x))]]
+def _first_in_group(group: npt.NDArray[np.int64], n_groups: int, key: FloatArray) -> IntArray:
+    """Per group, the index of the point with the smallest ``key`` (every group non-empty)."""
+    order = np.lexsort((key, group))
+    return order[np.searchsorted(group[order], np.arange(n_groups))]
+
+
+def _kmeans(
+    x: FloatArray,
+    group: IntArray,
+    n_groups: int,
+    k: int,
+    rng: np.random.Generator,
+    iters: int = 8,
+) -> FloatArray:
+    """Lloyd's k-means with k-means++ seeding, run in every group of points at once; returns
+    the centres, ``(n_groups, k, dims)``.  The first centre is a uniformly drawn point of the
+    group, each next one a point drawn with probability proportional to its squared distance
+    to the nearest centre so far (the smallest ``Exp(1) / d²``).  A centre that loses all its
+    points stays where it was."""
+    n, dims = len(x), x.shape[1]
+    pick = _first_in_group(group, n_groups, rng.random(n))
+    centres = [x[pick]]
+    d2 = ((x - x[pick][group]) ** 2).sum(1)
     for _ in range(1, k):
-        d2 = np.min(((x[:, None, :] - np.array(centres)[None]) ** 2).sum(-1), axis=1)
-        p = d2 / d2.sum() if d2.sum() > 0 else None
-        centres.append(x[rng.choice(len(x), p=p)])
-    c = np.array(centres)
+        race = np.where(d2 > 0, rng.exponential(size=n) / np.where(d2 > 0, d2, 1.0), np.inf)
+        pick = _first_in_group(group, n_groups, race)
+        centres.append(x[pick])
+        d2 = np.minimum(d2, ((x - x[pick][group]) ** 2).sum(1))
+    c = np.stack(centres, 1)
+    flat = c.reshape(n_groups * k, dims)
+    bins = np.arange(dims)
+    last = None
     for _ in range(iters):
-        lab = np.argmin(((x[:, None, :] - c[None]) ** 2).sum(-1), axis=1)
-        for j in range(k):
-            if np.any(lab == j):
-                c[j] = x[lab == j].mean(axis=0)
+        lab = np.argmin(((x[:, None, :] - c[group]) ** 2).sum(-1), axis=1)
+        if last is not None and np.array_equal(lab, last):
+            break  # converged: the centres would not move again
+        last = lab
+        cell = group * k + lab
+        count = np.bincount(cell, minlength=n_groups * k)
+        sums = np.bincount((cell[:, None] * dims + bins).ravel(), x.ravel(), flat.size)
+        held = count > 0
+        flat[held] = sums.reshape(-1, dims)[held] / count[held, None]
     return c
 
 
@@ -344,57 +375,88 @@ def _graph(points: FloatArray, normals: FloatArray, k: int, delta: float) -> csr
 
 
 def _split(
-    idx: npt.NDArray[np.int64],
+    patch: IntArray,
+    grow: npt.NDArray[np.bool_],
     k: int,
     points: FloatArray,
     graph: csr_matrix,
     rng: np.random.Generator,
-) -> list[npt.NDArray[np.int64]]:
-    """Split the points ``idx`` into ``k`` patches: k-means seeds, graph-nearest assignment."""
-    if len(idx) <= k:
-        return [idx]
-    centres = _kmeans(points[idx], k, rng)
-    seeds = np.unique([idx[np.argmin(((points[idx] - c) ** 2).sum(1))] for c in centres])
-    if len(seeds) < 2:
-        return [idx]
-    sub = graph[idx][:, idx]
-    local = {int(g): i for i, g in enumerate(idx)}
-    dist = dijkstra(sub, directed=False, indices=[local[int(s)] for s in seeds])
-    owner = np.argmin(dist, axis=0)
-    unreachable = ~np.isfinite(dist.min(axis=0))
-    if unreachable.any():  # graph components without a seed: nearest seed in space
-        d = ((points[idx][unreachable][:, None] - points[seeds][None]) ** 2).sum(-1)
-        owner[unreachable] = np.argmin(d, axis=1)
-    return [idx[owner == j] for j in range(len(seeds)) if np.any(owner == j)]
+) -> tuple[IntArray, npt.NDArray[np.bool_]]:
+    """Split every patch ``p`` with ``grow[p]`` into up to ``k`` patches at once: k-means
+    seeds in the patch, then every point joins the seed nearest along the graph's edges inside
+    its patch (one multi-source Dijkstra for all of them; a point no seed reaches joins the
+    nearest in space).  A patch whose seeds coincide stays whole.  Returns the new patch of
+    every point and which patches are new."""
+    member = np.flatnonzero(grow[patch])
+    group = np.unique(patch[member], return_inverse=True)[1]
+    n_groups = int(group.max()) + 1 if len(group) else 0
+    x = points[member]
+    centres = _kmeans(x, group, n_groups, k, rng)
+    near = ((x[:, None, :] - centres[group]) ** 2).sum(-1)
+    seeds = np.stack([_first_in_group(group, n_groups, near[:, j]) for j in range(k)], 1)
+    ordered = np.sort(seeds, axis=1)
+    splits = (np.diff(ordered, axis=1) != 0).any(axis=1)
+    if not splits.any():
+        return patch, np.zeros(int(patch.max()) + 1, bool)
+    moved = splits[group]
+    rows = np.repeat(np.arange(len(points)), np.diff(graph.indptr))
+    inside = patch[rows] == patch[graph.indices]
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(rows[inside], minlength=len(points)))])
+    sub = csr_matrix((graph.data[inside], graph.indices[inside], indptr), shape=graph.shape)
+    sources = np.unique(member[seeds[splits]])
+    _, _, owner = dijkstra(
+        sub, directed=False, indices=sources, min_only=True, return_predecessors=True
+    )
+    owner = owner[member].astype(np.int64)
+    lost = moved & (owner < 0)
+    if lost.any():  # graph components without a seed: nearest seed of the patch in space
+        cand = member[seeds[group[lost]]]
+        d = ((x[lost][:, None] - points[cand]) ** 2).sum(-1)
+        owner[lost] = cand[np.arange(len(cand)), np.argmin(d, axis=1)]
+    label = patch.copy()
+    label[member[moved]] = len(points) + owner[moved]
+    ids, patch_new = np.unique(label, return_inverse=True)
+    return patch_new.astype(np.int64), ids >= len(points)
+
+
+def _patch_boxes(
+    patch: IntArray, n_patches: int, values: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Per patch, the lower and the upper corner of its points' box."""
+    lo = np.full((n_patches, values.shape[1]), np.inf)
+    hi = np.full((n_patches, values.shape[1]), -np.inf)
+    np.minimum.at(lo, patch, values)
+    np.maximum.at(hi, patch, values)
+    return lo, hi
 
 
 def decompose(
     points: FloatArray, eye: FloatArray, config: PatchesConfig, support_z: float | None = None
 ) -> Decomposition:
-    """Hierarchical patch decomposition of an object's points (already down-sampled)."""
+    """Hierarchical patch decomposition of an object's points (already down-sampled): the
+    object is split into ``n_seeds`` patches, then, level by level, every new patch wider than
+    ``max_patch_m`` with at least ``2 * min_patch_points`` points is split in two, until
+    ``max_depth`` levels."""
     rng = np.random.default_rng(config.seed)
     normals = estimate_normals(points, k=12, viewpoint=eye)
     graph = _graph(points, normals, config.knn, config.delta)
     z0 = float(points[:, 2].min()) if support_z is None else support_z
     frame = canonical_frame(points, z0)
-    leaves: list[npt.NDArray[np.int64]] = []
-    todo = [(p, 1) for p in _split(np.arange(len(points)), config.n_seeds, points, graph, rng)]
-    while todo:
-        idx, depth = todo.pop()
-        size = float(np.linalg.norm(np.ptp(points[idx], axis=0))) if len(idx) else 0.0
-        if (
-            depth < config.max_depth
-            and size > config.max_patch_m
-            and len(idx) >= 2 * config.min_patch_points
-        ):
-            parts = _split(idx, 2, points, graph, rng)
-            if len(parts) > 1:
-                todo += [(p, depth + 1) for p in parts]
-                continue
-        leaves.append(idx)
-    patch = np.empty(len(points), np.int64)
-    for j, idx in enumerate(leaves):
-        patch[idx] = j
+    patch = np.zeros(len(points), np.int64)
+    grow = np.array([len(points) > config.n_seeds])
+    k = config.n_seeds
+    for _ in range(config.max_depth):
+        if not grow.any():
+            break
+        patch, new = _split(patch, grow, k, points, graph, rng)
+        lo, hi = _patch_boxes(patch, len(new), points)
+        count = np.bincount(patch, minlength=len(new))
+        grow = (
+            new
+            & (np.linalg.norm(hi - lo, axis=1) > config.max_patch_m)
+            & (count >= 2 * config.min_patch_points)
+        )
+        k = 2
     return Decomposition(points, normals, patch, frame)
 
 
@@ -456,45 +518,50 @@ def patch_features(dec: Decomposition) -> FloatArray:
     half_u, half_v, height, rmax = sc.half_u, sc.half_v, sc.height, sc.rmax
     prof_h, prof_w = sc.prof_h, sc.prof_w
     diag = float(np.linalg.norm(ext))
-    n_patches = int(dec.patch.max()) + 1
-    feats = np.zeros((n_patches, N_FEATURES))
-    for j in range(n_patches):
-        sel = dec.patch == j
-        p, n = local[sel], nloc[sel]
-        c = p.mean(axis=0)
-        nm = n.mean(axis=0)
-        nm /= max(np.linalg.norm(nm), 1e-9)
-        ev = np.sort(np.linalg.eigvalsh(np.cov((p - c).T)))[::-1] if len(p) >= 3 else np.zeros(3)
-        ev = np.maximum(ev, 0)
-        b = int(np.clip((c[0] - lo[0]) / ext[0] * 10, 0, 9))
-        rdir = c[:2] / max(np.linalg.norm(c[:2]), 1e-9)
-        feats[j] = [
-            c[0] / half_u,
-            abs(c[1]) / half_v,
-            c[2] / height,
-            np.linalg.norm(c[:2]) / rmax,
-            nm[2],
-            nm[0],
-            abs(nm[1]),
-            float(nm[:2] @ rdir),
-            np.sqrt(ev[0]) / diag,
-            np.sqrt(ev[1]) / diag,
-            np.sqrt(ev[2]) / diag,
-            ev[2] / max(ev.sum(), 1e-12),
-            np.ptp(p[:, 2]) / height if len(p) else 0.0,
-            np.ptp(p[:, 0]) / ext[0] if len(p) else 0.0,
-            sel.mean(),
+    patch = dec.patch
+    n_patches = int(patch.max()) + 1
+    count = np.bincount(patch, minlength=n_patches).astype(np.float64)
+
+    def per_patch(values: FloatArray) -> FloatArray:  # (N, d) -> (n_patches, d) sums
+        return np.stack([np.bincount(patch, v, n_patches) for v in values.T], axis=1)
+
+    c = per_patch(local) / count[:, None]
+    nm = per_patch(nloc) / count[:, None]
+    nm /= np.maximum(np.linalg.norm(nm, axis=1), 1e-9)[:, None]
+    d = local - c[patch]
+    cov = per_patch(np.einsum("ni,nj->nij", d, d).reshape(-1, 9)).reshape(-1, 3, 3)
+    cov /= np.maximum(count - 1, 1)[:, None, None]
+    ev = np.where(count[:, None] >= 3, np.linalg.eigvalsh(cov)[:, ::-1], 0.0)
+    ev = np.maximum(ev, 0)
+    lo_p, hi_p = _patch_boxes(patch, n_patches, local)
+    b = np.clip((c[:, 0] - lo[0]) / ext[0] * 10, 0, 9).astype(np.int64)
+    radius = np.linalg.norm(c[:, :2], axis=1)
+    rdir = c[:, :2] / np.maximum(radius, 1e-9)[:, None]
+    spread = np.sqrt(ev) / diag
+    return np.column_stack(
+        [
+            c[:, 0] / half_u,
+            np.abs(c[:, 1]) / half_v,
+            c[:, 2] / height,
+            radius / rmax,
+            nm[:, 2],
+            nm[:, 0],
+            np.abs(nm[:, 1]),
+            np.einsum("ij,ij->i", nm[:, :2], rdir),
+            spread,
+            ev[:, 2] / np.maximum(ev.sum(axis=1), 1e-12),
+            (hi_p[:, 2] - lo_p[:, 2]) / height,
+            (hi_p[:, 0] - lo_p[:, 0]) / ext[0],
+            count / len(patch),
             prof_h[b] / height,
             prof_w[b] / max(ext[1], 1e-3),
-            ext[0],
-            ext[1],
-            ext[2],
-            ext[2] / ext[0],
-            ext[1] / ext[0],
-            (p[:, 2].min()) / height,
-            (p[:, 2].max()) / height,
+            np.broadcast_to(
+                [ext[0], ext[1], ext[2], ext[2] / ext[0], ext[1] / ext[0]], (n_patches, 5)
+            ),
+            lo_p[:, 2] / height,
+            hi_p[:, 2] / height,
         ]
-    return feats
+    )
 
 
 N_POINT_FEATURES = 16

@@ -12,6 +12,7 @@ import json
 import os
 import tempfile
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -30,15 +31,32 @@ class RbfSvm:
     dual: tuple[FloatArray, ...]  # per class (n_sv,)
     intercept: FloatArray  # per class
 
+    @cached_property
+    def _kernel_terms(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """The machines' support vectors without repeats (one-vs-rest machines share most),
+        as ``2γ·s`` and ``γ·|s|²``, and the dual coefficients as a (n_vectors, n_classes)
+        matrix."""
+        vectors, where = np.unique(np.vstack(self.support), axis=0, return_inverse=True)
+        where = where.ravel()
+        dual = np.zeros((len(vectors), len(self.classes)))
+        start = 0
+        for c, a in enumerate(self.dual):
+            np.add.at(dual[:, c], where[start : start + len(a)], a)
+            start += len(a)
+        return 2.0 * self.gamma * vectors, self.gamma * (vectors * vectors).sum(axis=1), dual
+
     def decision(self, x: FloatArray) -> FloatArray:
-        """(N, n_classes) one-vs-rest decision values."""
+        """(N, n_classes) one-vs-rest decision values.  Every support vector's kernel
+        ``exp(-γ|z - s|²) = exp(2γ z·s - γ|s|² - γ|z|²)`` is computed once, in place, whichever
+        machines it serves."""
         z = (np.asarray(x, dtype=np.float64) - self.mean) / self.scale
-        out = np.empty((len(z), len(self.classes)))
-        zz = (z * z).sum(axis=1)
-        for c, (s, a) in enumerate(zip(self.support, self.dual, strict=True)):
-            d2 = zz[:, None] + (s * s).sum(axis=1)[None, :] - 2.0 * z @ s.T
-            out[:, c] = np.exp(-self.gamma * np.maximum(d2, 0.0)) @ a + self.intercept[c]
-        return out
+        vectors, sq, dual = self._kernel_terms
+        k = z @ vectors.T
+        k -= sq
+        k -= self.gamma * (z * z).sum(axis=1)[:, None]
+        np.minimum(k, 0.0, out=k)  # |z - s|² >= 0 (rounding can make it slightly negative)
+        np.exp(k, out=k)
+        return k @ dual + self.intercept
 
     def predict(self, x: FloatArray) -> npt.NDArray[np.int64]:
         return self.classes[np.argmax(self.decision(x), axis=1)]

@@ -5,8 +5,12 @@ import pytest
 from graspaff_perception.geometry import euclidean_clusters, pca_plane, ransac_plane
 from graspaff_perception.patches import (
     N_FEATURES,
+    Decomposition,
     Patches,
     PatchesConfig,
+    _graph,
+    _kmeans,
+    _split,
     canonical_frame,
     clean_components,
     decompose,
@@ -133,6 +137,113 @@ def test_decomposition_covers_every_point_with_small_patches() -> None:
     assert sizes.min() > 0 and len(sizes) >= 4
     feats = patch_features(dec)
     assert feats.shape == (len(sizes), N_FEATURES) and np.isfinite(feats).all()
+
+
+def test_kmeans_plus_plus_seeds_every_group_with_the_exact_probabilities() -> None:
+    # With no Lloyd step the centres are the seeds: the first uniform in its group, the
+    # second drawn with probability proportional to its squared distance to the first.
+    x = np.array([[0.0, 0, 0], [1, 0, 0], [3, 0, 0], [0, 0, 0], [0, 2, 0]])
+    group = np.array([0, 0, 0, 1, 1])
+    rng = np.random.default_rng(11)
+    n = 6000
+    pairs: dict[tuple[float, float], int] = {}
+    for _ in range(n):
+        c = _kmeans(x, group, 2, 2, rng, iters=0)
+        assert c.shape == (2, 2, 3)
+        assert {tuple(c[1, 0]), tuple(c[1, 1])} == {(0.0, 0.0, 0.0), (0.0, 2.0, 0.0)}
+        key = (float(c[0, 0, 0]), float(c[0, 1, 0]))
+        pairs[key] = pairs.get(key, 0) + 1
+    line = [0.0, 1.0, 3.0]
+    for a in line:
+        d2 = np.array([(a - b) ** 2 for b in line])
+        for j, b in enumerate(line):
+            p = d2[j] / d2.sum() / 3
+            got = pairs.get((a, b), 0) / n
+            assert abs(got - p) <= 4 * np.sqrt(p * (1 - p) / n) + 1e-12, (a, b, got, p)
+
+
+def test_kmeans_finds_the_blobs_of_every_group() -> None:
+    rng = np.random.default_rng(2)
+    blobs = [(0.0, 0.0), (1.0, 0.0), (5.0, 5.0), (5.0, 7.0)]
+    x = np.vstack([rng.normal([bx, by, 0.0], 0.05, (40, 3)) for bx, by in blobs])
+    group = np.repeat([0, 1], 80)
+    c = _kmeans(x, group, 2, 2, rng)
+    for g, (a, b) in enumerate((blobs[:2], blobs[2:])):
+        got = sorted(map(tuple, np.round(c[g, :, :2], 1)))
+        assert got == sorted([a, b])
+
+
+def test_split_cuts_only_the_growing_patches_along_the_graph() -> None:
+    rng = np.random.default_rng(4)
+    left = rng.uniform([0, 0, 0], [0.02, 0.02, 0.001], (30, 3))
+    right = left + np.array([0.5, 0, 0])  # far: no k-NN edge joins the two blobs
+    still = left + np.array([0, 0.5, 0])
+    pts = np.vstack([left, right, still])
+    normals = np.tile([0.0, 0.0, 1.0], (len(pts), 1))
+    graph = _graph(pts, normals, 6, 0.5)
+    patch = np.repeat([0, 1], [60, 30])
+    new_patch, new = _split(patch, np.array([True, False]), 2, pts, graph, rng)
+    assert len(new) == 3 and new.sum() == 2
+    assert len(set(new_patch[:30])) == 1 and len(set(new_patch[30:60])) == 1
+    assert new_patch[0] != new_patch[30]
+    assert set(new_patch[60:]) == {int(np.flatnonzero(~new)[0])}
+    # three blobs, two seeds: the blob no seed reaches joins the seed nearest in space
+    three = np.vstack([left + np.array([dx, 0, 0]) for dx in (0.0, 1.0, 1.3)])
+    flat = np.tile([0.0, 0.0, 1.0], (90, 1))
+    parts, new = _split(
+        np.zeros(90, np.int64), np.array([True]), 2, three, _graph(three, flat, 6, 0.5), rng
+    )
+    assert new.all() and len(set(parts[:30])) == 1 and len(set(parts[30:])) == 1
+    assert parts[0] != parts[30]
+    # points that all coincide give one seed: the patch stays whole and is not new
+    same = np.zeros((10, 3))
+    one, fresh = _split(
+        np.zeros(10, np.int64),
+        np.array([True]),
+        2,
+        same,
+        _graph(same + rng.normal(0, 1e-3, (10, 3)), np.tile([0.0, 0, 1], (10, 1)), 4, 0.5),
+        rng,
+    )
+    assert (one == 0).all() and not fresh.any()
+
+
+def test_patch_features_of_two_known_patches() -> None:
+    square = [[0, 0, 0.01], [0.02, 0, 0.01], [0, 0.02, 0.01], [0.02, 0.02, 0.01]]
+    post = [[0.1, 0, 0], [0.1, 0, 0.05]]  # two points: too few for a spread
+    pts = np.array(square + post)
+    normals = np.array([[0.0, 0, 1]] * 4 + [[1.0, 0, 0]] * 2)
+    dec = Decomposition(pts, normals, np.array([0, 0, 0, 0, 1, 1]), np.eye(4))
+    f = patch_features(dec)
+    ext = np.array([0.1, 0.02, 0.05])  # the object's box; half-widths 0.1 and 0.02
+    diag = np.linalg.norm(ext)
+    spread = np.sqrt(4 * 0.01**2 / 3) / diag  # the square's variance along u and v (n - 1)
+    np.testing.assert_allclose(
+        f[0, :15],
+        [
+            0.1,
+            0.5,
+            0.2,
+            np.hypot(0.01, 0.01) / 0.1,
+            1,
+            0,
+            0,
+            0,
+            spread,
+            spread,
+            0,
+            0,
+            0,
+            0.2,
+            4 / 6,
+        ],
+        atol=1e-12,
+    )
+    np.testing.assert_allclose(
+        f[1, :15], [1, 0, 0.5, 1, 0, 1, 0, 1, 0, 0, 0, 0, 1, 0, 2 / 6], atol=1e-12
+    )
+    np.testing.assert_allclose(f[:, 17:22], [[*ext, 0.5, 0.2]] * 2)
+    np.testing.assert_allclose(f[:, 22:], [[0.2, 0.2], [0, 1]], atol=1e-12)
 
 
 def test_clean_components_relabels_strays() -> None:

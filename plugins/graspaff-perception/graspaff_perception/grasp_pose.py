@@ -29,9 +29,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from graspaff.types import CameraFrame, FloatArray, GripperPose, NoResult, Region
-from graspaff_perception.frames import finite_cloud
+from graspaff_perception.frames import finite_cloud, grid_pixels, pixel_cloud
 from graspaff_perception.geometry import Plane, finite_points, pca_plane, ransac_plane
 
 STAGE = "extractGraspPose"
@@ -147,13 +148,11 @@ class DominantPlane:
         c = self.config
         bottom = float(np.percentile(obj[:, 2], 1))
         if c.support == "ransac":
-            depth = np.asarray(frame.depth)
-            sub = np.zeros(depth.shape, bool)
+            height, width = np.shape(frame.depth)
             rows, cols = window if window is not None else (slice(None), slice(None))
-            view = sub[rows, cols]  # around the object's image box (basic slices: a view)
-            step = max(1, int(np.sqrt(view.size / 4000)))
-            view[::step, ::step] = True
-            cloud, _ = finite_cloud(frame, sub)
+            rows_in, cols_in = range(height)[rows], range(width)[cols]  # the object's box
+            step = max(1, int(np.sqrt(len(rows_in) * len(cols_in) / 4000)))
+            cloud, _ = pixel_cloud(frame, *grid_pixels(rows_in[::step], cols_in[::step]))
             centre = obj.mean(axis=0)
             near = cloud[
                 (np.linalg.norm(cloud[:, :2] - centre[:2], axis=1) < 0.25)
@@ -253,13 +252,9 @@ class DominantPlane:
         return float(hi - lo)
 
     def _narrow_dir(self, pts: FloatArray) -> FloatArray:
-        best, w_best = np.array([1.0, 0.0, 0.0]), np.inf
-        for a in np.linspace(0.0, np.pi, 24, endpoint=False):
-            d = np.array([np.cos(a), np.sin(a), 0.0])
-            w = float(np.ptp(pts @ d))
-            if w < w_best:
-                best, w_best = d, w
-        return best
+        """The horizontal direction (of 24) across which the points are narrowest."""
+        dirs = _horizontal_dirs(24)
+        return dirs[int(np.argmin(np.ptp(pts @ dirs.T, axis=0)))]
 
     def _reach(self, width: float) -> float:
         c = self.config
@@ -312,26 +307,26 @@ class DominantPlane:
         zmax = float(np.percentile(pts[:, 2], 99))
         z_tool = min(float(centroid[2]), zmax - c.insert_depth_m)
         obj = scene.object_points
-        best: tuple[float, FloatArray, float] | None = None
-        for a in np.linspace(0.0, np.pi, c.directions, endpoint=False):
-            d = np.array([np.cos(a), np.sin(a), 0.0])
-            perp = np.array([-d[1], d[0], 0.0])
-            z_lo = z_tool - self._reach(0.0)
-            if scene.support_z is not None:
-                z_lo = max(z_lo, scene.support_z + c.finger_clearance_m)
-            rel = obj - centroid
-            sel = (
-                (np.abs(rel @ perp) <= c.pad_half_width_m)
-                & (obj[:, 2] >= z_lo)
-                & (obj[:, 2] <= z_tool + c.pad_length_m)
-            )
-            chord = obj[sel] if sel.sum() >= 4 else pts
-            w = self._extent(chord, d)
-            if best is None or w < best[0]:
-                lo, hi = np.percentile(chord @ d, [c.width_percentile, 100 - c.width_percentile])
-                best = (w, d, 0.5 * float(lo + hi) - float(centroid @ d))
-        assert best is not None
-        w, d, mid = best
+        # every direction's chord: the object's points under the pads' width, between the
+        # fingertips' lowest reach and the pads' top (the patch itself where that has < 4)
+        z_lo = z_tool - self._reach(0.0)
+        if scene.support_z is not None:
+            z_lo = max(z_lo, scene.support_z + c.finger_clearance_m)
+        dirs = _horizontal_dirs(c.directions)
+        perps = np.column_stack([-dirs[:, 1], dirs[:, 0], np.zeros(len(dirs))])
+        band = (obj[:, 2] >= z_lo) & (obj[:, 2] <= z_tool + c.pad_length_m)
+        under = band[:, None] & (np.abs((obj - centroid) @ perps.T) <= c.pad_half_width_m)
+        q = np.array([c.width_percentile, 100 - c.width_percentile])
+        lo, hi = column_percentiles(obj @ dirs.T, under, q)
+        few = under.sum(axis=0) < 4
+        if few.any():
+            lo[few], hi[few] = column_percentiles(pts @ dirs[few].T, None, q)
+        j = int(np.argmin(hi - lo))
+        w, d, mid = (
+            float(hi[j] - lo[j]),
+            dirs[j],
+            0.5 * float(lo[j] + hi[j]) - float(centroid @ dirs[j]),
+        )
         if w > limit:
             return f"top chord {w * 100:.1f} cm > {limit * 100:.1f} cm"
         if d @ np.array([-to_obj[1], to_obj[0], 0.0]) < 0:  # a consistent sign
@@ -374,6 +369,31 @@ class DominantPlane:
         tilt = c.side_tilt_rad
         approach = to_obj * np.cos(tilt) - self.up * np.sin(tilt)
         return self._pose_out(pos, self._frame(approach, closing), max(w, c.min_width_m))
+
+
+def column_percentiles(
+    values: FloatArray, keep: npt.NDArray[np.bool_] | None, q: FloatArray
+) -> FloatArray:
+    """``np.percentile`` (its default, linear method) of every column of ``values`` over the
+    rows it ``keep``s (all rows when None), for all columns at once: ``(len(q), n_columns)``.
+    Every column must keep at least one row."""
+    if keep is None:
+        keep = np.ones(values.shape, bool)
+    ordered = np.sort(np.where(keep, values, np.inf), axis=0)
+    last = keep.sum(axis=0) - 1
+    at = (q / 100)[:, None] * last  # the virtual index, as numpy computes it
+    below = np.floor(at).astype(np.int64)
+    gamma = at - below
+    cols = np.arange(values.shape[1])
+    a, b = ordered[below, cols], ordered[np.minimum(below + 1, last), cols]
+    diff = b - a
+    return np.where(gamma >= 0.5, b - diff * (1 - gamma), a + diff * gamma)
+
+
+def _horizontal_dirs(n: int) -> FloatArray:
+    """``n`` unit horizontal directions evenly over half a turn, as rows."""
+    a = np.linspace(0.0, np.pi, n, endpoint=False)
+    return np.column_stack([np.cos(a), np.sin(a), np.zeros(n)])
 
 
 def _round_section(

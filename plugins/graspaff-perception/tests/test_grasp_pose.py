@@ -1,3 +1,5 @@
+import dataclasses
+
 import numpy as np
 import pytest
 from graspaff_perception.grasp_pose import DominantPlane, DominantPlaneConfig
@@ -176,3 +178,41 @@ def test_round_sections_are_told_from_corners() -> None:
     corner = np.vstack([np.column_stack([t, 0 * t, 0 * t]), np.column_stack([0 * t, t, 0 * t])])
     assert _round_section(corner, 0.085) is None
     assert _round_section(arc * [3, 3, 1], 0.085) is None  # too wide for the gripper
+
+
+def test_column_percentiles_are_numpys() -> None:
+    from graspaff_perception.grasp_pose import column_percentiles
+
+    rng = np.random.default_rng(5)
+    q = np.array([0.0, 2.0, 37.5, 50.0, 98.0, 100.0])
+    for _ in range(50):
+        n, cols = int(rng.integers(1, 40)), int(rng.integers(1, 5))
+        values = rng.normal(size=(n, cols))
+        keep = rng.random((n, cols)) < 0.5
+        keep[rng.integers(n)] = True  # every column keeps a row
+        got = column_percentiles(values, keep, q)
+        want = np.stack([np.percentile(values[keep[:, j], j], q) for j in range(cols)], 1)
+        np.testing.assert_array_equal(got, want)
+    np.testing.assert_array_equal(
+        column_percentiles(values, None, q), np.percentile(values, q, axis=0)
+    )
+
+
+def test_pixel_clouds_match_the_masked_cloud() -> None:
+    from graspaff_perception.frames import finite_cloud, grid_pixels, pixel_cloud
+    from graspaff_perception.synthetic import box_scene_frame
+
+    frame = box_scene_frame()
+    depth = np.array(frame.depth, dtype=np.float32)
+    depth[5:9, 7:30] = np.nan  # invalid pixels are left out either way
+    depth[20:22, :] = 0.0
+    frame = dataclasses.replace(frame, depth=depth)
+    rows, cols = range(3, 100, 3), range(10, 150, 2)
+    mask = np.zeros(depth.shape, bool)
+    mask[3:100:3, 10:150:2] = True
+    for got, want in zip(
+        pixel_cloud(frame, *grid_pixels(rows, cols)), finite_cloud(frame, mask), strict=True
+    ):
+        np.testing.assert_array_equal(got, want)
+    pts, pix = finite_cloud(frame)
+    assert len(pts) == np.sum(np.isfinite(depth) & (depth > 0)) and pix.shape == (len(pts), 2)

@@ -29,11 +29,16 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import numpy.typing as npt
 
 from graspaff.types import CameraFrame, FloatArray, GripperPose, NoResult, Region
 from graspaff_perception.frames import finite_cloud, grid_pixels, pixel_cloud
-from graspaff_perception.geometry import Plane, finite_points, pca_plane, ransac_plane
+from graspaff_perception.geometry import (
+    BoolArray,
+    Plane,
+    finite_points,
+    pca_plane,
+    ransac_plane,
+)
 
 STAGE = "extractGraspPose"
 
@@ -371,9 +376,7 @@ class DominantPlane:
         return self._pose_out(pos, self._frame(approach, closing), max(w, c.min_width_m))
 
 
-def column_percentiles(
-    values: FloatArray, keep: npt.NDArray[np.bool_] | None, q: FloatArray
-) -> FloatArray:
+def column_percentiles(values: FloatArray, keep: BoolArray | None, q: FloatArray) -> FloatArray:
     """``np.percentile`` (its default, linear method) of every column of ``values`` over the
     rows it ``keep``s (all rows when None), for all columns at once: ``(len(q), n_columns)``.
     Every column must keep at least one row."""

@@ -49,6 +49,8 @@ from scipy.spatial import ConvexHull, QhullError, cKDTree
 from graspaff.types import CameraFrame, FloatArray, NoResult, Region, Regions
 from graspaff_perception.frames import check_frame, finite_cloud, grid_pixels, pixel_cloud
 from graspaff_perception.geometry import (
+    BoolArray,
+    IntArray,
     Plane,
     estimate_normals,
     euclidean_clusters,
@@ -65,7 +67,6 @@ MODEL_DIR = Path(__file__).resolve().parent / "models"
 DEFAULT_SVM = MODEL_DIR / "regions_svm.npz"
 DEFAULT_REFINER = MODEL_DIR / "regions_refine.npz"
 DEFAULT_CONTEXT = MODEL_DIR / "regions_context.npz"
-IntArray = npt.NDArray[np.int64]
 
 
 @dataclass
@@ -314,7 +315,7 @@ def canonical_frame(points: FloatArray, support_z: float) -> FloatArray:
     return m
 
 
-def _first_in_group(group: npt.NDArray[np.int64], n_groups: int, key: FloatArray) -> IntArray:
+def _first_in_group(group: IntArray, n_groups: int, key: FloatArray) -> IntArray:
     """Per group, the index of the point with the smallest ``key`` (every group non-empty)."""
     order = np.lexsort((key, group))
     return order[np.searchsorted(group[order], np.arange(n_groups))]
@@ -376,12 +377,12 @@ def _graph(points: FloatArray, normals: FloatArray, k: int, delta: float) -> csr
 
 def _split(
     patch: IntArray,
-    grow: npt.NDArray[np.bool_],
+    grow: BoolArray,
     k: int,
     points: FloatArray,
     graph: csr_matrix,
     rng: np.random.Generator,
-) -> tuple[IntArray, npt.NDArray[np.bool_]]:
+) -> tuple[IntArray, BoolArray]:
     """Split every patch ``p`` with ``grow[p]`` into up to ``k`` patches at once: k-means
     seeds in the patch, then every point joins the seed nearest along the graph's edges inside
     its patch (one multi-source Dijkstra for all of them; a point no seed reaches joins the

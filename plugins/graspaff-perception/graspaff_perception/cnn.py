@@ -25,7 +25,7 @@ from torch import nn
 
 from graspaff.catalogue import VOCABULARY
 from graspaff.types import CameraFrame, Labels, NoResult
-from graspaff_perception.frames import check_frame
+from graspaff_perception.frames import check_frame, mask_pixels
 
 STAGE = "imageToLabels"
 CROP = 96  # stored crop side (datasets keep this size)
@@ -113,7 +113,7 @@ class AttributeNet(nn.Module):
 
 def crop_box(mask: npt.NDArray[np.bool_], margin: float = 0.2) -> tuple[int, int, int, int] | None:
     """Square box ``(x0, y0, x1, y1)`` around the mask, enlarged by ``margin``; None if empty."""
-    v, u = np.nonzero(mask)
+    v, u = mask_pixels(mask)
     if len(v) == 0:
         return None
     cx, cy = (u.min() + u.max()) / 2, (v.min() + v.max()) / 2

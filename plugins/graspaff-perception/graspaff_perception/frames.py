@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from graspaff.types import CameraFrame, NoResult
+from graspaff_perception.geometry import finite_rows
 
 
 def with_truth(frame: CameraFrame, truth: Mapping[str, Any]) -> CameraFrame:
@@ -63,10 +64,18 @@ def finite_cloud(
     if mask is None:
         depth = np.asarray(frame.depth)
         with np.errstate(invalid="ignore"):
-            v, u = np.nonzero(np.isfinite(depth) & (depth > 0))
+            v, u = mask_pixels(np.isfinite(depth) & (depth > 0))
     else:
-        v, u = np.nonzero(mask)
+        v, u = mask_pixels(mask)
     return pixel_cloud(frame, v, u)
+
+
+def mask_pixels(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The rows and columns of a 2-D mask's set pixels, row by row: ``np.nonzero(mask)``, from
+    the flat indices (several times faster for an image)."""
+    mask = np.asarray(mask, dtype=bool)
+    v, u = np.divmod(np.flatnonzero(mask), mask.shape[1])
+    return v, u
 
 
 def grid_pixels(rows: range, cols: range) -> tuple[np.ndarray, np.ndarray]:
@@ -85,9 +94,9 @@ def pixel_cloud(frame: CameraFrame, v: np.ndarray, u: np.ndarray) -> tuple[np.nd
         valid = np.isfinite(z) & (z > 0)
     v, u, z = v[valid], u[valid], z[valid]
     k = frame.intrinsics
-    cam = np.stack(
-        [(u - k[0, 2]) * z / k[0, 0], (v - k[1, 2]) * z / k[1, 1], z, np.ones_like(z)], 1
-    )
+    cam = np.empty((len(z), 4))
+    cam[:, 0], cam[:, 1] = (u - k[0, 2]) * z / k[0, 0], (v - k[1, 2]) * z / k[1, 1]
+    cam[:, 2], cam[:, 3] = z, 1.0
     pts = (cam @ np.asarray(frame.extrinsics, dtype=np.float64).T)[:, :3]
-    ok = np.isfinite(pts).all(axis=1)
-    return pts[ok], np.stack([v[ok], u[ok]], axis=1)
+    ok = finite_rows(pts)
+    return np.compress(ok, pts, axis=0), np.stack([v[ok], u[ok]], axis=1)

@@ -1,15 +1,21 @@
 """Point-cloud geometry shared by the stages: planes (PCA, RANSAC), clustering, down-sampling.
 
-Everything is plain numpy/scipy on ``(N, 3)`` float arrays in metres.
+Everything is plain numpy/scipy on ``(N, 3)`` float arrays in metres.  A few helpers
+(:func:`row_norms`, :func:`finite_rows`, :func:`percentile`, :func:`median`) compute what one
+numpy call does, to the last bit, column by column or from one partition: for the few thousand
+points of an object, numpy's reductions over a short last axis and its percentile's argument
+handling cost more than the arithmetic.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-from scipy.sparse import coo_matrix
+from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
@@ -35,16 +41,63 @@ class Plane:
         return points @ self.normal - self.offset
 
 
+def percentile(values: FloatArray, q: float | Sequence[float] | FloatArray) -> Any:
+    """``np.percentile(values, q)`` (its default, linear method) of a 1-D array: the same
+    numbers from one partition, without numpy's argument handling, which costs ten times the
+    partition for a patch (a float for a scalar ``q``)."""
+    values = np.asarray(values, dtype=np.float64).ravel()
+    if len(values) == 0 or np.isnan(values).any():
+        return np.percentile(values, q)
+    last = len(values) - 1
+    at = (np.asarray(q, dtype=np.float64) / 100) * last  # the virtual index, as numpy's
+    below = np.floor(at).astype(np.int64)
+    above = np.minimum(below + 1, last)
+    gamma = at - below
+    part = np.partition(values, np.unique(np.concatenate([below.ravel(), above.ravel()])))
+    a, b = part[below], part[above]
+    diff = b - a
+    out = np.where(gamma >= 0.5, b - diff * (1 - gamma), a + diff * gamma)
+    return float(out) if out.ndim == 0 else out
+
+
+def median(values: FloatArray) -> float:
+    """``np.median`` of a 1-D array, from one partition (see :func:`percentile`)."""
+    values = np.asarray(values, dtype=np.float64).ravel()
+    n = len(values)
+    if n == 0 or np.isnan(values).any():
+        return float(np.median(values))
+    half = n // 2
+    if n % 2:
+        return float(np.partition(values, half)[half])
+    part = np.partition(values, [half - 1, half])
+    return float((part[half - 1] + part[half]) / 2)
+
+
 def finite_points(points: FloatArray) -> FloatArray:
     """The rows of ``points`` with three finite coordinates."""
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    return points[np.isfinite(points).all(axis=1)]
+    return points[finite_rows(points)]
+
+
+def row_norms(x: FloatArray) -> FloatArray:
+    """``np.linalg.norm(x, axis=1)`` for an ``(N, D)`` array with few columns, summed column
+    by column (the same sums; numpy reduces a short last axis slowly)."""
+    sq = x[:, 0] * x[:, 0]
+    for j in range(1, x.shape[1]):
+        sq += x[:, j] * x[:, j]
+    return np.sqrt(sq)
+
+
+def finite_rows(points: FloatArray) -> BoolArray:
+    """Which rows of an ``(N, 3)`` array have three finite coordinates (column by column:
+    numpy reduces a short last axis slowly)."""
+    return np.isfinite(points[:, 0]) & np.isfinite(points[:, 1]) & np.isfinite(points[:, 2])
 
 
 def pca_plane(points: FloatArray) -> Plane:
     """The least-squares plane through ``points`` (at least 3)."""
     centroid = points.mean(axis=0)
-    cov = np.cov((points - centroid).T) if len(points) > 1 else np.zeros((3, 3))
+    cov = _covariance((points - centroid).T) if len(points) > 1 else np.zeros((3, 3))
     eigenvalues, vectors = np.linalg.eigh(cov)  # ascending
     normal = vectors[:, 0]
     axes = np.stack([vectors[:, 2], vectors[:, 1]])
@@ -55,6 +108,16 @@ def pca_plane(points: FloatArray) -> Plane:
         axes=axes,
         eigenvalues=eigenvalues[::-1].copy(),
     )
+
+
+def _covariance(x: FloatArray) -> FloatArray:
+    """``np.cov(x)`` of the rows of ``x`` (``(D, N)``, N > 1): the same operations without its
+    argument handling, which costs more than the sums for a patch."""
+    x = np.array(x, dtype=np.float64)
+    x -= x.mean(axis=1)[:, None]
+    c = np.dot(x, x.T)
+    c *= np.true_divide(1, x.shape[1] - 1)
+    return c
 
 
 def ransac_plane(
@@ -88,14 +151,14 @@ def ransac_plane(
         normals, a = normals[keep], a[keep]
     offsets = np.einsum("ij,ij->i", normals, a)
     # Score candidates in chunks to bound memory: inlier counts per hypothesis.
-    sample = points if n <= 4000 else points[rng.choice(n, 4000, replace=False)]
+    sample = points if n <= 4000 else np.take(points, rng.choice(n, 4000, replace=False), axis=0)
     dist = np.abs(sample @ normals.T - offsets[None, :])
     counts = (dist < threshold).sum(axis=0)
     best = int(np.argmax(counts))
     inliers = np.abs(points @ normals[best] - offsets[best]) < threshold
     if inliers.sum() < 3:
         return None
-    plane = pca_plane(points[inliers])
+    plane = pca_plane(np.compress(inliers, points, axis=0))
     inliers = np.abs(plane.distance(points)) < threshold
     if up is not None and plane.normal @ up < 0:  # orient support normals upwards
         plane = Plane(-plane.normal, -plane.offset, plane.centroid, plane.axes, plane.eigenvalues)
@@ -119,28 +182,40 @@ def euclidean_clusters(points: FloatArray, radius: float, min_size: int = 1) -> 
     n = len(points)
     if n == 0:
         return []
-    tree = cKDTree(points)
-    pairs = tree.query_pairs(radius, output_type="ndarray")
-    graph = coo_matrix(
-        (np.ones(len(pairs), dtype=np.int8), (pairs[:, 0], pairs[:, 1])), shape=(n, n)
-    )
-    _, labels = connected_components(graph, directed=False)
+    pairs = cKDTree(points).query_pairs(radius, output_type="ndarray")
+    # the pairs as a sparse graph, row by row: a stable sort of the first points (a radix sort
+    # for 16-bit indices), not scipy's general conversion, which costs more than the search
+    first = pairs[:, 0]
+    order = np.argsort(first.astype(np.uint16) if n <= 1 << 16 else first, kind="stable")
+    indptr = np.zeros(n + 1, np.int64)
+    np.cumsum(np.bincount(first, minlength=n), out=indptr[1:])
+    graph = csr_matrix((np.ones(len(pairs)), np.take(pairs[:, 1], order), indptr), shape=(n, n))
+    # weak components of the one-way edges are the components of the symmetric graph
+    _, labels = connected_components(graph, directed=True, connection="weak")
     order = np.argsort(labels, kind="stable")  # each component's points in index order
     clusters = np.split(order, np.cumsum(np.bincount(labels))[:-1])
     return sorted((c for c in clusters if len(c) >= min_size), key=len, reverse=True)
 
 
 def estimate_normals(
-    points: FloatArray, k: int = 12, viewpoint: FloatArray | None = None
+    points: FloatArray,
+    k: int = 12,
+    viewpoint: FloatArray | None = None,
+    neighbours: IntArray | None = None,
 ) -> FloatArray:
     """Per-point normals from the PCA of each point's ``k`` nearest neighbours, turned towards
-    ``viewpoint`` when given."""
+    ``viewpoint`` when given.  ``neighbours``: each point's nearest points, nearest first
+    (itself included), at least ``k`` of them, when they are known already."""
     n = len(points)
     if n < 3:
         return np.tile(np.array([0.0, 0.0, 1.0]), (n, 1))
     k = min(k, n)
-    _, nbrs = cKDTree(points).query(points, k=k)
-    local = points[nbrs] - points[nbrs].mean(axis=1, keepdims=True)
+    if neighbours is None:
+        _, nbrs = cKDTree(points).query(points, k=k)
+    else:
+        nbrs = neighbours[:, :k]
+    around = np.take(points, nbrs, axis=0)
+    local = around - around.mean(axis=1, keepdims=True)
     cov = np.einsum("nki,nkj->nij", local, local)
     _, vectors = np.linalg.eigh(cov)
     normals = vectors[:, :, 0]

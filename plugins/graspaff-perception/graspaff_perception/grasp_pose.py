@@ -36,8 +36,11 @@ from graspaff_perception.geometry import (
     BoolArray,
     Plane,
     finite_points,
+    median,
     pca_plane,
+    percentile,
     ransac_plane,
+    row_norms,
 )
 
 STAGE = "extractGraspPose"
@@ -151,7 +154,7 @@ class DominantPlane:
         25 cm (horizontally) of the object and below its middle, if it is horizontal; else the
         object's lowest visible point when the object is known from the mask."""
         c = self.config
-        bottom = float(np.percentile(obj[:, 2], 1))
+        bottom = float(percentile(obj[:, 2], 1))
         if c.support == "ransac":
             height, width = np.shape(frame.depth)
             rows, cols = window if window is not None else (slice(None), slice(None))
@@ -159,20 +162,22 @@ class DominantPlane:
             step = max(1, int(np.sqrt(len(rows_in) * len(cols_in) / 4000)))
             cloud, _ = pixel_cloud(frame, *grid_pixels(rows_in[::step], cols_in[::step]))
             centre = obj.mean(axis=0)
-            near = cloud[
-                (np.linalg.norm(cloud[:, :2] - centre[:2], axis=1) < 0.25)
+            around = (
+                (row_norms(cloud[:, :2] - centre[:2]) < 0.25)
                 & (cloud[:, 2] < bottom + 0.02)
                 & (cloud[:, 2] > bottom - 0.15)
-            ]
+            )
+            near = np.compress(around, cloud, axis=0)
             if len(near) >= 50:
                 near = near[:: max(1, len(near) // 1500)]
                 found = ransac_plane(
                     near, 0.004, np.random.default_rng(c.seed), 60, self.up, max_tilt_deg=15.0
                 )
                 if found is not None and found[1].sum() >= 30:
-                    plane = pca_plane(near[found[1]])
+                    inliers = np.compress(found[1], near, axis=0)
+                    plane = pca_plane(inliers)
                     if abs(plane.normal @ self.up) > 0.95:
-                        return float(np.median(near[found[1]] @ self.up))
+                        return float(median(inliers @ self.up))
         if masked:  # the object rests on the support: its lowest visible point
             return bottom
         return None
@@ -216,7 +221,7 @@ class DominantPlane:
         if ring is not None:
             return ring
         obj = scene.object_points
-        obj_top, obj_bottom = float(np.percentile(obj[:, 2], 99)), float(obj[:, 2].min())
+        obj_top, obj_bottom = float(percentile(obj[:, 2], 99)), float(obj[:, 2].min())
         height = max(obj_top - obj_bottom, 1e-6)
         elevation = np.inf if scene.support_z is None else centroid[2] - scene.support_z
         hz = float(np.ptp(points[:, 2]))
@@ -253,7 +258,7 @@ class DominantPlane:
         p = self.config.width_percentile
         if not len(t):
             return 0.0
-        lo, hi = np.percentile(t, [p, 100 - p])
+        lo, hi = percentile(t, [p, 100 - p])
         return float(hi - lo)
 
     def _narrow_dir(self, pts: FloatArray) -> FloatArray:
@@ -289,7 +294,7 @@ class DominantPlane:
         radial = np.linalg.norm(rel, axis=1)
         if not (radial.min() > 0.015 and radial.mean() > 0.02):
             return None
-        zmax, zmin = float(np.percentile(pts[:, 2], 99)), float(pts[:, 2].min())
+        zmax, zmin = float(percentile(pts[:, 2], 99)), float(pts[:, 2].min())
         sectors = np.unique(((np.arctan2(rel[:, 1], rel[:, 0]) + np.pi) / (np.pi / 6)).astype(int))
         if len(sectors) < 10 or zmax - zmin > c.rim_max_height_m:
             return None
@@ -309,7 +314,7 @@ class DominantPlane:
     ) -> GripperPose | str:
         c = self.config
         limit = c.max_opening_m - c.opening_margin_m
-        zmax = float(np.percentile(pts[:, 2], 99))
+        zmax = float(percentile(pts[:, 2], 99))
         z_tool = min(float(centroid[2]), zmax - c.insert_depth_m)
         obj = scene.object_points
         # every direction's chord: the object's points under the pads' width, between the
@@ -365,9 +370,9 @@ class DominantPlane:
         w = self._extent(band, closing)
         if w > limit:
             return f"side chord {w * 100:.1f} cm > {limit * 100:.1f} cm"
-        lo, hi = np.percentile(band @ closing, [c.width_percentile, 100 - c.width_percentile])
+        lo, hi = percentile(band @ closing, [c.width_percentile, 100 - c.width_percentile])
         mid = 0.5 * float(lo + hi)
-        front = float(np.percentile(band @ to_obj, c.width_percentile))
+        front = float(percentile(band @ to_obj, c.width_percentile))
         depth = float(np.ptp(band @ to_obj))
         along = front + min(max(0.5 * w, 0.005), max(depth, 0.5 * w))
         pos = centroid + closing * (mid - centroid @ closing) + to_obj * (along - centroid @ to_obj)

@@ -55,7 +55,9 @@ from graspaff_perception.geometry import (
     estimate_normals,
     euclidean_clusters,
     pca_plane,
+    percentile,
     ransac_plane,
+    row_norms,
     voxel_downsample,
 )
 from graspaff_perception.refine import PointEnsemble, context_features, n_context_features
@@ -196,8 +198,8 @@ def segment_target(frame: CameraFrame, config: PatchesConfig) -> Target | NoResu
     if len(pts) < config.min_object_points / step**2:
         return NoResult(STAGE, "empty cloud", f"{len(pts)} valid depth points (every {step}th)")
     eye = frame.extrinsics[:3, 3]
-    near = np.linalg.norm(pts - eye, axis=1) < config.max_range_m
-    pts, pix = pts[near], pix[near]
+    near = row_norms(pts - eye) < config.max_range_m
+    pts, pix = np.compress(near, pts, axis=0), np.compress(near, pix, axis=0)
     rng = np.random.default_rng(config.seed)
     found = ransac_plane(
         pts,
@@ -212,17 +214,19 @@ def segment_target(frame: CameraFrame, config: PatchesConfig) -> Target | NoResu
     plane, _ = found
     lift = 1.5 * config.support_threshold_m
     above = plane.distance(pts) > lift
-    pts, pix = pts[above], pix[above]
+    pts, pix = np.compress(above, pts, axis=0), np.compress(above, pix, axis=0)
     if len(pts) < config.min_object_points / step**2:
         return NoResult(STAGE, "no object found", "nothing above the support plane")
     keep = voxel_downsample(pts, config.cluster_voxel_m)
     clusters = euclidean_clusters(
-        pts[keep], config.cluster_radius_m, max(3, config.min_object_points // (4 * step**2))
+        np.take(pts, keep, axis=0),
+        config.cluster_radius_m,
+        max(3, config.min_object_points // (4 * step**2)),
     )
     axis = frame.extrinsics[:3, 2]
     best, best_d = None, np.inf
     for c in clusters:
-        cp = pts[keep[c]]
+        cp = np.take(pts, keep[c], axis=0)
         if np.linalg.norm(np.ptp(cp, axis=0)) > config.max_object_m:
             continue  # furniture, walls
         # the object must touch the support (resting on it)
@@ -246,11 +250,11 @@ def segment_target(frame: CameraFrame, config: PatchesConfig) -> Target | NoResu
     pts, pix = pixel_cloud(frame, *grid_pixels(*box))
     near = plane.distance(pts) > config.fine_lift_m
     reach = max(config.cluster_voxel_m * 1.5, config.cluster_radius_m)
-    dist, _ = cKDTree(target).query(pts[near], k=1, distance_upper_bound=reach)
+    dist, _ = cKDTree(target).query(np.compress(near, pts, axis=0), k=1, distance_upper_bound=reach)
     near[near] = np.isfinite(dist)
     if near.sum() < config.min_object_points:
         return NoResult(STAGE, "no object found", f"target cluster has {int(near.sum())} points")
-    pts, pix = pts[near], pix[near]
+    pts, pix = np.compress(near, pts, axis=0), np.compress(near, pix, axis=0)
     support = min(plane_height(plane, pts[:, :2].mean(axis=0)), float(pts[:, 2].min()))
     return Target(pts, pix, support)
 
@@ -293,7 +297,7 @@ def taller_end(t: FloatArray, h: FloatArray, band: float = 0.2, margin: float = 
     if len(t) < 3 or np.ptp(t) <= 0 or np.ptp(h) <= 0:
         return 1
     near, far = t <= t.min() + band * np.ptp(t), t >= t.max() - band * np.ptp(t)
-    top_near, top_far = np.percentile(h[near], 98), np.percentile(h[far], 98)
+    top_near, top_far = percentile(h[near], 98), percentile(h[far], 98)
     if abs(top_far - top_near) > margin * float(h.max()):
         return 1 if top_far > top_near else -1
     return -1 if np.corrcoef(t, h)[0, 1] < 0 else 1
@@ -315,10 +319,33 @@ def canonical_frame(points: FloatArray, support_z: float) -> FloatArray:
     return m
 
 
+def _sq_dist(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Squared distances between the points (last axis) of two broadcastable arrays, summed
+    coordinate by coordinate (numpy reduces a short last axis slowly; the sums are the same)."""
+    out = (a[..., 0] - b[..., 0]) ** 2
+    for j in range(1, a.shape[-1]):
+        out += (a[..., j] - b[..., j]) ** 2
+    return out
+
+
 def _first_in_group(group: IntArray, n_groups: int, key: FloatArray) -> IntArray:
-    """Per group, the index of the point with the smallest ``key`` (every group non-empty)."""
-    order = np.lexsort((key, group))
-    return order[np.searchsorted(group[order], np.arange(n_groups))]
+    """Per group, the index of the point with the smallest ``key``, the lowest index among
+    equal keys (every group non-empty)."""
+    low = np.full(n_groups, np.inf)
+    np.minimum.at(low, group, key)
+    at_low = np.flatnonzero(key == low[group])
+    _, first = np.unique(group[at_low], return_index=True)
+    return at_low[first]
+
+
+def _argmin_rows(d: FloatArray) -> IntArray:
+    """``np.argmin(d, axis=1)`` for a few columns, column by column (the first of equal
+    minima; numpy reduces a short last axis slowly)."""
+    best, arg = d[:, 0].copy(), np.zeros(len(d), np.int64)
+    for j in range(1, d.shape[1]):
+        closer = d[:, j] < best
+        best[closer], arg[closer] = d[closer, j], j
+    return arg
 
 
 def _kmeans(
@@ -337,18 +364,18 @@ def _kmeans(
     n, dims = len(x), x.shape[1]
     pick = _first_in_group(group, n_groups, rng.random(n))
     centres = [x[pick]]
-    d2 = ((x - x[pick][group]) ** 2).sum(1)
+    d2 = _sq_dist(x, np.take(x[pick], group, axis=0))
     for _ in range(1, k):
         race = np.where(d2 > 0, rng.exponential(size=n) / np.where(d2 > 0, d2, 1.0), np.inf)
         pick = _first_in_group(group, n_groups, race)
         centres.append(x[pick])
-        d2 = np.minimum(d2, ((x - x[pick][group]) ** 2).sum(1))
+        d2 = np.minimum(d2, _sq_dist(x, np.take(x[pick], group, axis=0)))
     c = np.stack(centres, 1)
     flat = c.reshape(n_groups * k, dims)
     bins = np.arange(dims)
     last = None
     for _ in range(iters):
-        lab = np.argmin(((x[:, None, :] - c[group]) ** 2).sum(-1), axis=1)
+        lab = _argmin_rows(_sq_dist(x[:, None, :], np.take(c, group, axis=0)))
         if last is not None and np.array_equal(lab, last):
             break  # converged: the centres would not move again
         last = lab
@@ -360,14 +387,28 @@ def _kmeans(
     return c
 
 
-def _graph(points: FloatArray, normals: FloatArray, k: int, delta: float) -> csr_matrix:
+def _graph(
+    points: FloatArray,
+    normals: FloatArray,
+    k: int,
+    delta: float,
+    neighbours: tuple[FloatArray, IntArray] | None = None,
+) -> csr_matrix:
+    """The point graph: each point joined to its ``k`` nearest, weighted by Katz & Tal's mix
+    of geodesic and angular distance.  ``neighbours``: the distances and indices of each
+    point's nearest points (itself first), at least ``k + 1`` of them, when known already."""
     n = len(points)
     k = min(k + 1, n)
-    dist, nbr = cKDTree(points).query(points, k=k)
+    if neighbours is None:
+        dist, nbr = cKDTree(points).query(points, k=k)
+    else:
+        dist, nbr = neighbours[0][:, :k], neighbours[1][:, :k]
     rows = np.repeat(np.arange(n), k - 1)
     cols = nbr[:, 1:].ravel()
     geo = dist[:, 1:].ravel()
-    ang = 1.0 - np.abs(np.einsum("ij,ij->i", normals[rows], normals[cols]))
+    ang = 1.0 - np.abs(
+        np.einsum("ij,ij->i", np.take(normals, rows, axis=0), np.take(normals, cols, axis=0))
+    )
     geo_m = geo.mean() if geo.mean() > 0 else 1.0
     ang_m = ang.mean() if ang.mean() > 0 else 1.0
     w = delta * geo / geo_m + (1 - delta) * ang / ang_m + 1e-9
@@ -391,9 +432,9 @@ def _split(
     member = np.flatnonzero(grow[patch])
     group = np.unique(patch[member], return_inverse=True)[1]
     n_groups = int(group.max()) + 1 if len(group) else 0
-    x = points[member]
+    x = np.take(points, member, axis=0)
     centres = _kmeans(x, group, n_groups, k, rng)
-    near = ((x[:, None, :] - centres[group]) ** 2).sum(-1)
+    near = _sq_dist(x[:, None, :], np.take(centres, group, axis=0))
     seeds = np.stack([_first_in_group(group, n_groups, near[:, j]) for j in range(k)], 1)
     ordered = np.sort(seeds, axis=1)
     splits = (np.diff(ordered, axis=1) != 0).any(axis=1)
@@ -412,7 +453,7 @@ def _split(
     lost = moved & (owner < 0)
     if lost.any():  # graph components without a seed: nearest seed of the patch in space
         cand = member[seeds[group[lost]]]
-        d = ((x[lost][:, None] - points[cand]) ** 2).sum(-1)
+        d = _sq_dist(x[lost][:, None], points[cand])
         owner[lost] = cand[np.arange(len(cand)), np.argmin(d, axis=1)]
     label = patch.copy()
     label[member[moved]] = len(points) + owner[moved]
@@ -426,9 +467,17 @@ def _patch_boxes(
     """Per patch, the lower and the upper corner of its points' box."""
     lo = np.full((n_patches, values.shape[1]), np.inf)
     hi = np.full((n_patches, values.shape[1]), -np.inf)
-    np.minimum.at(lo, patch, values)
-    np.maximum.at(hi, patch, values)
+    count = np.bincount(patch, minlength=n_patches)
+    held = count > 0
+    start = (np.cumsum(count) - count)[held]
+    ordered = values[np.argsort(patch, kind="stable")]
+    lo[held] = np.minimum.reduceat(ordered, start, axis=0)
+    hi[held] = np.maximum.reduceat(ordered, start, axis=0)
     return lo, hi
+
+
+#: Neighbours (the point included) whose PCA gives a point's normal.
+NORMAL_NEIGHBOURS = 12
 
 
 def decompose(
@@ -439,8 +488,11 @@ def decompose(
     ``max_patch_m`` with at least ``2 * min_patch_points`` points is split in two, until
     ``max_depth`` levels."""
     rng = np.random.default_rng(config.seed)
-    normals = estimate_normals(points, k=12, viewpoint=eye)
-    graph = _graph(points, normals, config.knn, config.delta)
+    n = len(points)
+    near = min(max(NORMAL_NEIGHBOURS, config.knn + 1), n)  # one query for normals and graph
+    dist, nbr = (a.reshape(n, near) for a in cKDTree(points).query(points, k=near))
+    normals = estimate_normals(points, NORMAL_NEIGHBOURS, eye, nbr)
+    graph = _graph(points, normals, config.knn, config.delta, (dist, nbr))
     z0 = float(points[:, 2].min()) if support_z is None else support_z
     frame = canonical_frame(points, z0)
     patch = np.zeros(len(points), np.int64)
@@ -489,7 +541,7 @@ def shape_context(dec: Decomposition) -> ShapeContext:
     local = (dec.points - m[:3, 3]) @ m[:3, :3]
     lo, hi = local.min(axis=0), local.max(axis=0)
     ext = np.maximum(hi - lo, 1e-3)
-    radial = np.linalg.norm(local[:, :2], axis=1)
+    radial = row_norms(local[:, :2])
     bins = np.clip(((local[:, 0] - lo[0]) / ext[0] * 10).astype(np.int64), 0, 9)
     h_hi, v_lo, v_hi = np.full(10, -np.inf), np.full(10, np.inf), np.full(10, -np.inf)
     np.maximum.at(h_hi, bins, local[:, 2])
@@ -595,7 +647,7 @@ def point_features(
             sc.normals[nearest],
             dec.patch[nearest],
         )
-    radial = np.linalg.norm(local[:, :2], axis=1)
+    radial = row_norms(local[:, :2])
     rdir = local[:, :2] / np.maximum(radial, 1e-9)[:, None]
     ext = sc.ext
     bins = np.clip(((local[:, 0] - sc.lo[0]) / ext[0] * 10).astype(np.int64), 0, 9)

@@ -34,6 +34,7 @@ from scipy.ndimage import uniform_filter
 from scipy.spatial import cKDTree
 
 from graspaff.types import FloatArray
+from graspaff_perception.geometry import median
 from graspaff_perception.svm import atomic_write_bytes
 
 #: Half-widths (pixels) of the image windows, and the number of nearest points in 3-D, over
@@ -78,13 +79,25 @@ def context_features(
     dist, near = cKDTree(points).query(points, k=k)
     dist, near = dist.reshape(n, k), near.reshape(n, k)
     if k > 1:
-        cols.append(prob[near[:, 1:]].mean(axis=1))
+        around = np.take(prob, near[:, 1], axis=0)  # the neighbours' mean, in numpy's order
+        for j in range(2, k):
+            around += np.take(prob, near[:, j], axis=0)
+        cols.append(around / (k - 1))
         spacing = [dist[:, 1], dist[:, -1]]
     else:  # a single point is its own neighbourhood
         cols.append(prob)
         spacing = [np.ones(n), np.ones(n)]
-    cols += [(d / max(float(np.median(d)), 1e-12))[:, None] for d in spacing]
+    cols += [(d / max(float(median(d)), 1e-12))[:, None] for d in spacing]
     return np.hstack(cols)
+
+
+def _row_reduce(op: np.ufunc, x: FloatArray) -> FloatArray:
+    """``op.reduce(x, axis=1)`` for a few columns, column by column from the first (the same
+    result; numpy reduces a short last axis slowly)."""
+    out = x[:, 0].copy()
+    for j in range(1, x.shape[1]):
+        op(out, x[:, j], out=out)
+    return out
 
 
 @dataclass(frozen=True)
@@ -109,7 +122,8 @@ class PointMlp:
         """The output layer (standardised in float64, then float32 throughout)."""
         h = ((np.asarray(x, dtype=np.float64) - self.mean) / self.scale).astype(np.float32)
         for k, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
-            h = h @ w + b
+            h = h @ w
+            h += b
             if k < len(self.weights) - 1:
                 np.maximum(h, 0.0, out=h)
         return h.astype(np.float64)
@@ -117,8 +131,8 @@ class PointMlp:
     def probabilities(self, x: FloatArray) -> FloatArray:
         """Softmax over the classes (columns in ``classes`` order)."""
         z = self.logits(x)
-        e = np.exp(z - z.max(axis=1, keepdims=True))
-        return e / e.sum(axis=1, keepdims=True)
+        e = np.exp(z - _row_reduce(np.maximum, z)[:, None])
+        return e / _row_reduce(np.add, e)[:, None]
 
     def predict(self, x: FloatArray) -> npt.NDArray[np.int64]:
         return self.classes[np.argmax(self.logits(x), axis=1)]

@@ -97,6 +97,8 @@ def pixel_cloud(frame: CameraFrame, v: np.ndarray, u: np.ndarray) -> tuple[np.nd
     cam = np.empty((len(z), 4))
     cam[:, 0], cam[:, 1] = (u - k[0, 2]) * z / k[0, 0], (v - k[1, 2]) * z / k[1, 1]
     cam[:, 2], cam[:, 3] = z, 1.0
-    pts = (cam @ np.asarray(frame.extrinsics, dtype=np.float64).T)[:, :3]
+    # a contiguous copy of the product's first three columns: numpy picks the rows of a
+    # strided (N, 3) view one element at a time, several times slower
+    pts = np.ascontiguousarray((cam @ np.asarray(frame.extrinsics, dtype=np.float64).T)[:, :3])
     ok = finite_rows(pts)
     return np.compress(ok, pts, axis=0), np.stack([v[ok], u[ok]], axis=1)

@@ -338,13 +338,23 @@ def _first_in_group(group: IntArray, n_groups: int, key: FloatArray) -> IntArray
     return at_low[first]
 
 
-def _argmin_rows(d: FloatArray) -> IntArray:
-    """``np.argmin(d, axis=1)`` for a few columns, column by column (the first of equal
-    minima; numpy reduces a short last axis slowly)."""
-    best, arg = d[:, 0].copy(), np.zeros(len(d), np.int64)
-    for j in range(1, d.shape[1]):
-        closer = d[:, j] < best
-        best[closer], arg[closer] = d[closer, j], j
+def _centre_distances(x: FloatArray, centres: FloatArray, group: IntArray) -> FloatArray:
+    """Squared distances ``(k, N)`` from every point of ``x`` to each of the ``k`` centres of
+    its group (``centres``: ``(n_groups, k, dims)``), summed coordinate by coordinate: the
+    sums of ``((x[:, None] - centres[group]) ** 2).sum(-1)``, laid out so that numpy runs
+    along the points, not along a short axis."""
+    out = np.zeros((centres.shape[1], len(x)))
+    for j in range(x.shape[1]):
+        out += (x[:, j] - np.take(centres[:, :, j].T, group, axis=1)) ** 2
+    return out
+
+
+def _first_min(d: FloatArray) -> IntArray:
+    """``np.argmin(d, axis=0)``, row by row (the first of equal minima)."""
+    best, arg = d[0].copy(), np.zeros(d.shape[1], np.int64)
+    for j in range(1, len(d)):
+        closer = d[j] < best
+        best[closer], arg[closer] = d[j, closer], j
     return arg
 
 
@@ -372,18 +382,17 @@ def _kmeans(
         d2 = np.minimum(d2, _sq_dist(x, np.take(x[pick], group, axis=0)))
     c = np.stack(centres, 1)
     flat = c.reshape(n_groups * k, dims)
-    bins = np.arange(dims)
     last = None
     for _ in range(iters):
-        lab = _argmin_rows(_sq_dist(x[:, None, :], np.take(c, group, axis=0)))
+        lab = _first_min(_centre_distances(x, c, group))
         if last is not None and np.array_equal(lab, last):
             break  # converged: the centres would not move again
         last = lab
         cell = group * k + lab
         count = np.bincount(cell, minlength=n_groups * k)
-        sums = np.bincount((cell[:, None] * dims + bins).ravel(), x.ravel(), flat.size)
+        sums = np.stack([np.bincount(cell, x[:, j], n_groups * k) for j in range(dims)], 1)
         held = count > 0
-        flat[held] = sums.reshape(-1, dims)[held] / count[held, None]
+        flat[held] = sums[held] / count[held, None]
     return c
 
 
@@ -434,8 +443,8 @@ def _split(
     n_groups = int(group.max()) + 1 if len(group) else 0
     x = np.take(points, member, axis=0)
     centres = _kmeans(x, group, n_groups, k, rng)
-    near = _sq_dist(x[:, None, :], np.take(centres, group, axis=0))
-    seeds = np.stack([_first_in_group(group, n_groups, near[:, j]) for j in range(k)], 1)
+    near = _centre_distances(x, centres, group)
+    seeds = np.stack([_first_in_group(group, n_groups, near[j]) for j in range(k)], 1)
     ordered = np.sort(seeds, axis=1)
     splits = (np.diff(ordered, axis=1) != 0).any(axis=1)
     if not splits.any():

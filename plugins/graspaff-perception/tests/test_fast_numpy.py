@@ -12,7 +12,13 @@ from graspaff_perception.geometry import (
     percentile,
     row_norms,
 )
-from graspaff_perception.patches import _argmin_rows, _first_in_group, _patch_boxes, _sq_dist
+from graspaff_perception.patches import (
+    _centre_distances,
+    _first_in_group,
+    _first_min,
+    _patch_boxes,
+    _sq_dist,
+)
 from graspaff_perception.refine import _row_reduce
 
 
@@ -46,9 +52,10 @@ def test_row_helpers_are_numpys() -> None:
     bad[[3, 70, 400], [0, 1, 2]] = [np.nan, np.inf, -np.inf]
     np.testing.assert_array_equal(finite_rows(bad), np.isfinite(bad).all(axis=1))
     np.testing.assert_array_equal(_sq_dist(x, x[::-1]), ((x - x[::-1]) ** 2).sum(1))
-    centres = rng.normal(size=(500, 4, 3))
+    group = rng.integers(0, 7, 500)
+    centres = rng.normal(size=(7, 4, 3))
     np.testing.assert_array_equal(
-        _sq_dist(x[:, None, :], centres), ((x[:, None, :] - centres) ** 2).sum(-1)
+        _centre_distances(x, centres, group), ((x[:, None, :] - centres[group]) ** 2).sum(-1).T
     )
     z = rng.normal(size=(500, 3))
     np.testing.assert_array_equal(_row_reduce(np.maximum, z), z.max(axis=1))
@@ -61,8 +68,8 @@ def test_row_helpers_are_numpys() -> None:
 def test_argmin_and_first_in_group_take_the_first_of_equals() -> None:
     rng = np.random.default_rng(2)
     for k in (1, 2, 4):
-        d = rng.integers(0, 3, size=(300, k)).astype(float)  # many ties
-        np.testing.assert_array_equal(_argmin_rows(d), np.argmin(d, axis=1))
+        d = rng.integers(0, 3, size=(k, 300)).astype(float)  # many ties
+        np.testing.assert_array_equal(_first_min(d), np.argmin(d, axis=0))
     for n_groups in (1, 3, 40):
         group = rng.integers(0, n_groups, 500)
         group[:n_groups] = np.arange(n_groups)

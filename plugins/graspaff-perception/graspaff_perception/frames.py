@@ -78,21 +78,32 @@ def mask_pixels(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return v, u
 
 
-def grid_pixels(rows: range, cols: range) -> tuple[np.ndarray, np.ndarray]:
-    """The pixels ``(v, u)`` of the grid ``rows`` x ``cols``, row by row (the order
-    ``np.nonzero`` gives a mask of them)."""
-    v, u = np.meshgrid(np.asarray(rows), np.asarray(cols), indexing="ij")
-    return v.ravel(), u.ravel()
+def grid_cloud(frame: CameraFrame, rows: range, cols: range) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`pixel_cloud` of the grid ``rows`` x ``cols`` (increasing ranges of the image's
+    rows and columns), row by row (the order ``np.nonzero`` gives a mask of them): the depths
+    read as one strided slice."""
+    depth = np.asarray(frame.depth)
+    grid = depth[rows.start : rows.stop : rows.step, cols.start : cols.stop : cols.step]
+    z = grid.ravel().astype(np.float64)
+    with np.errstate(invalid="ignore"):
+        at = np.flatnonzero(np.isfinite(z) & (z > 0))
+    r, c = np.divmod(at, grid.shape[1])
+    return _cloud(frame, rows.start + r * rows.step, cols.start + c * cols.step, z[at])
 
 
 def pixel_cloud(frame: CameraFrame, v: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """:func:`finite_cloud` of the pixels ``(v[i], u[i])`` (in that order): only their depths
     are read."""
-    depth = np.asarray(frame.depth)
-    z = depth[v, u].astype(np.float64)
+    z = np.asarray(frame.depth)[v, u].astype(np.float64)
     with np.errstate(invalid="ignore"):
         valid = np.isfinite(z) & (z > 0)
-    v, u, z = v[valid], u[valid], z[valid]
+    return _cloud(frame, v[valid], u[valid], z[valid])
+
+
+def _cloud(
+    frame: CameraFrame, v: np.ndarray, u: np.ndarray, z: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """World points of the pixels ``(v, u)`` at the valid depths ``z``, with their pixels."""
     k = frame.intrinsics
     cam = np.empty((len(z), 4))
     cam[:, 0], cam[:, 1] = (u - k[0, 2]) * z / k[0, 0], (v - k[1, 2]) * z / k[1, 1]

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from graspaff.types import CameraFrame, FloatArray, GripperPose, NoResult, Region
-from graspaff_perception.frames import finite_cloud, grid_pixels, pixel_cloud
+from graspaff_perception.frames import finite_cloud, grid_cloud
 from graspaff_perception.geometry import (
     BoolArray,
     Plane,
@@ -160,7 +160,7 @@ class DominantPlane:
             rows, cols = window if window is not None else (slice(None), slice(None))
             rows_in, cols_in = range(height)[rows], range(width)[cols]  # the object's box
             step = max(1, int(np.sqrt(len(rows_in) * len(cols_in) / 4000)))
-            cloud, _ = pixel_cloud(frame, *grid_pixels(rows_in[::step], cols_in[::step]))
+            cloud, _ = grid_cloud(frame, rows_in[::step], cols_in[::step])
             centre = obj.mean(axis=0)
             around = (
                 (row_norms(cloud[:, :2] - centre[:2]) < 0.25)

@@ -47,7 +47,7 @@ from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 
 from graspaff.types import CameraFrame, FloatArray, NoResult, Region, Regions
-from graspaff_perception.frames import check_frame, finite_cloud, grid_pixels, pixel_cloud
+from graspaff_perception.frames import check_frame, finite_cloud, grid_cloud
 from graspaff_perception.geometry import (
     BoolArray,
     IntArray,
@@ -194,7 +194,7 @@ def segment_target(frame: CameraFrame, config: PatchesConfig) -> Target | NoResu
     # at full resolution inside the chosen cluster's image box
     step = max(1, config.coarse_stride)
     height, width = np.shape(frame.depth)
-    pts, pix = pixel_cloud(frame, *grid_pixels(range(0, height, step), range(0, width, step)))
+    pts, pix = grid_cloud(frame, range(0, height, step), range(0, width, step))
     if len(pts) < config.min_object_points / step**2:
         return NoResult(STAGE, "empty cloud", f"{len(pts)} valid depth points (every {step}th)")
     eye = frame.extrinsics[:3, 3]
@@ -247,7 +247,7 @@ def segment_target(frame: CameraFrame, config: PatchesConfig) -> Target | NoResu
         range(height)[max(0, v0 - pad) : v1 + pad + 1],
         range(width)[max(0, u0 - pad) : u1 + pad + 1],
     )
-    pts, pix = pixel_cloud(frame, *grid_pixels(*box))
+    pts, pix = grid_cloud(frame, *box)
     near = plane.distance(pts) > config.fine_lift_m
     reach = max(config.cluster_voxel_m * 1.5, config.cluster_radius_m)
     dist, _ = cKDTree(target).query(np.compress(near, pts, axis=0), k=1, distance_upper_bound=reach)

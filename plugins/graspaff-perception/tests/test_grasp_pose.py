@@ -199,7 +199,7 @@ def test_column_percentiles_are_numpys() -> None:
 
 
 def test_pixel_clouds_match_the_masked_cloud() -> None:
-    from graspaff_perception.frames import finite_cloud, grid_pixels, pixel_cloud
+    from graspaff_perception.frames import finite_cloud, grid_cloud, pixel_cloud
     from graspaff_perception.synthetic import box_scene_frame
 
     frame = box_scene_frame()
@@ -207,12 +207,14 @@ def test_pixel_clouds_match_the_masked_cloud() -> None:
     depth[5:9, 7:30] = np.nan  # invalid pixels are left out either way
     depth[20:22, :] = 0.0
     frame = dataclasses.replace(frame, depth=depth)
-    rows, cols = range(3, 100, 3), range(10, 150, 2)
-    mask = np.zeros(depth.shape, bool)
-    mask[3:100:3, 10:150:2] = True
-    for got, want in zip(
-        pixel_cloud(frame, *grid_pixels(rows, cols)), finite_cloud(frame, mask), strict=True
-    ):
-        np.testing.assert_array_equal(got, want)
+    height, width = depth.shape
+    for rows, cols in [(range(3, 100, 3), range(10, 150, 2)), (range(height), range(0, width, 7))]:
+        mask = np.zeros(depth.shape, bool)
+        mask[rows.start : rows.stop : rows.step, cols.start : cols.stop : cols.step] = True
+        want = finite_cloud(frame, mask)
+        v, u = np.meshgrid(np.asarray(rows), np.asarray(cols), indexing="ij")
+        for got in (grid_cloud(frame, rows, cols), pixel_cloud(frame, v.ravel(), u.ravel())):
+            for a, b in zip(got, want, strict=True):
+                np.testing.assert_array_equal(a, b)
     pts, pix = finite_cloud(frame)
     assert len(pts) == np.sum(np.isfinite(depth) & (depth > 0)) and pix.shape == (len(pts), 2)

@@ -61,6 +61,22 @@ def against(ms: list[float], target_ms: float) -> dict[str, float]:
     return {**out, "target_ms": target_ms, "ratio": round(out["median_ms"] / target_ms, 2)}
 
 
+def benchmark_frames() -> list[Any]:
+    """The timed frames: one head-camera frame (640x480) of each of :data:`CLASSES`, in its
+    class's first location's scene, with fixed seeds."""
+    from graspaff_perception.scene_data import SCENE_OF_LOCATION, SceneRenderer
+
+    from graspaff.catalogue import load_catalogue
+
+    cat = load_catalogue()
+    renderer = SceneRenderer(640, 480)
+    rng = np.random.default_rng(0)
+    return [
+        renderer.render(SCENE_OF_LOCATION[cat[n].locations[0]], n, 10_000 + k, rng)[0].frame
+        for k, n in enumerate(CLASSES)
+    ]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=10)
@@ -85,18 +101,10 @@ def main() -> None:
     from graspaff_perception.cnn import CnnConfig, CnnPerception
     from graspaff_perception.grasp_pose import DominantPlane, DominantPlaneConfig
     from graspaff_perception.patches import Patches, PatchesConfig
-    from graspaff_perception.scene_data import SCENE_OF_LOCATION, SceneRenderer
 
-    from graspaff.catalogue import load_catalogue
     from graspaff.types import GripperPose, Regions
 
-    cat = load_catalogue()
-    renderer = SceneRenderer(640, 480)
-    rng = np.random.default_rng(0)
-    frames = [
-        renderer.render(SCENE_OF_LOCATION[cat[n].locations[0]], n, 10_000 + k, rng)[0].frame
-        for k, n in enumerate(CLASSES)
-    ]
+    frames = benchmark_frames()
     cnn = CnnPerception(CnnConfig(threads=args.threads))
     masked = Patches(PatchesConfig(use_sim_mask=True))
     unmasked = Patches(PatchesConfig(use_sim_mask=False))

@@ -69,19 +69,12 @@ def python_path(root: Path) -> str:
 
 
 def save_frames(path: Path) -> None:
-    """The benchmark's frames (``bench_perception.py``'s classes and seeds) as one ``.npz``."""
-    from bench_perception import CLASSES
-    from graspaff_perception.scene_data import SCENE_OF_LOCATION, SceneRenderer
+    """``bench_perception.py``'s frames as one ``.npz``."""
+    from bench_perception import benchmark_frames
 
-    from graspaff.catalogue import load_catalogue
-
-    cat = load_catalogue()
-    renderer = SceneRenderer(640, 480)
-    rng = np.random.default_rng(0)
-    arrays: dict[str, Any] = {"n": np.array(len(CLASSES))}
-    for k, name in enumerate(CLASSES):
-        scene = SCENE_OF_LOCATION[cat[name].locations[0]]
-        f = renderer.render(scene, name, 10_000 + k, rng)[0].frame
+    arrays: dict[str, Any] = {}
+    frames = benchmark_frames()
+    for k, f in enumerate(frames):
         arrays.update(
             {
                 f"rgb{k}": f.rgb,
@@ -92,7 +85,7 @@ def save_frames(path: Path) -> None:
                 f"target{k}": np.array(f.target_id),
             }
         )
-    np.savez(path, **arrays)
+    np.savez(path, n=np.array(len(frames)), **arrays)
 
 
 def time_version(root: Path, frames: Path) -> dict[str, float]:

@@ -1,10 +1,10 @@
 """Point-cloud geometry shared by the stages: planes (PCA, RANSAC), clustering, down-sampling.
 
 Everything is plain numpy/scipy on ``(N, 3)`` float arrays in metres.  A few helpers
-(:func:`row_norms`, :func:`finite_rows`, :func:`percentile`, :func:`median`) compute what one
-numpy call does, to the last bit, column by column or from one partition: for the few thousand
-points of an object, numpy's reductions over a short last axis and its percentile's argument
-handling cost more than the arithmetic.
+(:func:`row_norms`, :func:`finite_rows`, :func:`percentile`, :func:`column_percentiles`,
+:func:`median`) compute what one numpy call does, to the last bit, column by column or from
+one partition: for the few thousand points of an object, numpy's reductions over a short last
+axis and its percentile's argument handling cost more than the arithmetic.
 """
 
 from __future__ import annotations
@@ -52,12 +52,31 @@ def percentile(values: FloatArray, q: float | Sequence[float] | FloatArray) -> A
     at = (np.asarray(q, dtype=np.float64) / 100) * last  # the virtual index, as numpy's
     below = np.floor(at).astype(np.int64)
     above = np.minimum(below + 1, last)
-    gamma = at - below
     part = np.partition(values, np.unique(np.concatenate([below.ravel(), above.ravel()])))
-    a, b = part[below], part[above]
-    diff = b - a
-    out = np.where(gamma >= 0.5, b - diff * (1 - gamma), a + diff * gamma)
+    out = _lerp(part[below], part[above], at - below)
     return float(out) if out.ndim == 0 else out
+
+
+def column_percentiles(values: FloatArray, keep: BoolArray | None, q: FloatArray) -> FloatArray:
+    """``np.percentile`` (its default, linear method) of every column of ``values`` over the
+    rows it ``keep``s (all rows when None), for all columns at once: ``(len(q), n_columns)``.
+    Every column must keep at least one row."""
+    if keep is None:
+        keep = np.ones(values.shape, bool)
+    ordered = np.sort(np.where(keep, values, np.inf), axis=0)
+    last = keep.sum(axis=0) - 1
+    at = (q / 100)[:, None] * last  # the virtual index, as numpy computes it
+    below = np.floor(at).astype(np.int64)
+    cols = np.arange(values.shape[1])
+    a, b = ordered[below, cols], ordered[np.minimum(below + 1, last), cols]
+    return _lerp(a, b, at - below)
+
+
+def _lerp(a: FloatArray, b: FloatArray, gamma: FloatArray) -> FloatArray:
+    """numpy's interpolation between the order statistics ``a`` and ``b`` at ``gamma``: from
+    the nearer end, as ``np.percentile`` does (so that the two agree to the last bit)."""
+    diff = b - a
+    return np.asarray(np.where(gamma >= 0.5, b - diff * (1 - gamma), a + diff * gamma))
 
 
 def median(values: FloatArray) -> float:

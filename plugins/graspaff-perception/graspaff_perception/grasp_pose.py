@@ -33,8 +33,8 @@ import numpy as np
 from graspaff.types import CameraFrame, FloatArray, GripperPose, NoResult, Region
 from graspaff_perception.frames import finite_cloud, grid_cloud
 from graspaff_perception.geometry import (
-    BoolArray,
     Plane,
+    column_percentiles,
     finite_points,
     median,
     pca_plane,
@@ -379,23 +379,6 @@ class DominantPlane:
         tilt = c.side_tilt_rad
         approach = to_obj * np.cos(tilt) - self.up * np.sin(tilt)
         return self._pose_out(pos, self._frame(approach, closing), max(w, c.min_width_m))
-
-
-def column_percentiles(values: FloatArray, keep: BoolArray | None, q: FloatArray) -> FloatArray:
-    """``np.percentile`` (its default, linear method) of every column of ``values`` over the
-    rows it ``keep``s (all rows when None), for all columns at once: ``(len(q), n_columns)``.
-    Every column must keep at least one row."""
-    if keep is None:
-        keep = np.ones(values.shape, bool)
-    ordered = np.sort(np.where(keep, values, np.inf), axis=0)
-    last = keep.sum(axis=0) - 1
-    at = (q / 100)[:, None] * last  # the virtual index, as numpy computes it
-    below = np.floor(at).astype(np.int64)
-    gamma = at - below
-    cols = np.arange(values.shape[1])
-    a, b = ordered[below, cols], ordered[np.minimum(below + 1, last), cols]
-    diff = b - a
-    return np.where(gamma >= 0.5, b - diff * (1 - gamma), a + diff * gamma)
 
 
 def _horizontal_dirs(n: int) -> FloatArray:

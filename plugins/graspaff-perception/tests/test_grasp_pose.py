@@ -181,7 +181,7 @@ def test_round_sections_are_told_from_corners() -> None:
 
 
 def test_column_percentiles_are_numpys() -> None:
-    from graspaff_perception.grasp_pose import column_percentiles
+    from graspaff_perception.geometry import column_percentiles
 
     rng = np.random.default_rng(5)
     q = np.array([0.0, 2.0, 37.5, 50.0, 98.0, 100.0])

@@ -242,3 +242,32 @@ def estimate_normals(
         flip = np.einsum("ij,ij->i", normals, viewpoint[None, :] - points) < 0
         normals[flip] *= -1
     return normals
+
+
+def orient_edge_on_normals(
+    points: FloatArray,
+    normals: FloatArray,
+    viewpoint: FloatArray,
+    max_cos: float = 0.1,
+    max_vertical: float = 0.2,
+) -> FloatArray:
+    """Normals turned towards ``viewpoint`` (as :func:`estimate_normals` gives them), except
+    where the surface is seen edge-on: there, a near-horizontal normal points away from the
+    vertical axis through the points' mean instead.
+
+    Edge-on: the normal's cosine with the ray to the viewpoint is under ``max_cos`` in
+    magnitude; near horizontal: its vertical component is under ``max_vertical``.  A side
+    face seen edge-on is still in view, so its true normal faces the viewpoint, but only
+    barely: a normal estimated a few degrees off points either way, and the viewpoint test
+    flips it at random (on a sponge's long side, a column of pixels got a normal into the
+    object).  The object's outside is the better cue there."""
+    out = np.array(normals, dtype=np.float64, copy=True)
+    if len(points) == 0:
+        return out
+    ray = viewpoint[None, :] - points
+    cos = np.einsum("ij,ij->i", out, ray) / np.maximum(row_norms(ray), 1e-12)
+    edge_on = (np.abs(cos) < max_cos) & (np.abs(out[:, 2]) < max_vertical)
+    centre = points[:, :2].mean(axis=0)
+    radial = np.einsum("ij,ij->i", out[:, :2], points[:, :2] - centre)
+    out[edge_on & (radial < 0)] *= -1
+    return out

@@ -54,6 +54,7 @@ from graspaff_perception.geometry import (
     Plane,
     estimate_normals,
     euclidean_clusters,
+    orient_edge_on_normals,
     pca_plane,
     percentile,
     ransac_plane,
@@ -96,6 +97,8 @@ class PatchesConfig:
     max_patch_m: float = 0.015
     max_depth: int = 6
     delta: float = 0.7  # weight of geodesic vs angular distance (Katz & Tal's δ)
+    edge_on_outward: bool = True  # a near-horizontal normal seen edge-on points away from the
+    # object's vertical axis (the viewpoint cannot orient it), not towards the camera
     min_object_points: int = 40
     min_patch_points: int = 6
     smooth_k: int = 0  # k-NN majority vote on the labels at full resolution (0: off; the
@@ -501,6 +504,8 @@ def decompose(
     near = min(max(NORMAL_NEIGHBOURS, config.knn + 1), n)  # one query for normals and graph
     dist, nbr = (a.reshape(n, near) for a in cKDTree(points).query(points, k=near))
     normals = estimate_normals(points, NORMAL_NEIGHBOURS, eye, nbr)
+    if config.edge_on_outward:
+        normals = orient_edge_on_normals(points, normals, eye)
     graph = _graph(points, normals, config.knn, config.delta, (dist, nbr))
     z0 = float(points[:, 2].min()) if support_z is None else support_z
     frame = canonical_frame(points, z0)

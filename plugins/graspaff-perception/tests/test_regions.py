@@ -2,7 +2,12 @@ import dataclasses
 
 import numpy as np
 import pytest
-from graspaff_perception.geometry import euclidean_clusters, pca_plane, ransac_plane
+from graspaff_perception.geometry import (
+    euclidean_clusters,
+    orient_edge_on_normals,
+    pca_plane,
+    ransac_plane,
+)
 from graspaff_perception.patches import (
     N_FEATURES,
     Decomposition,
@@ -125,6 +130,55 @@ def test_the_taller_end_is_read_from_the_end_tops() -> None:
     flat = np.full_like(t, 0.02) + 0.001 * t  # equally tall ends: the correlation decides
     assert taller_end(t, flat) == 1 and taller_end(-t, flat) == -1
     assert taller_end(np.zeros(2), np.zeros(2)) == 1  # degenerate: no turn
+
+
+def _box_top_and_sides(step: float = 0.003) -> tuple[np.ndarray, np.ndarray]:
+    """Points of a 10 x 6 x 4 cm box's top and its two long sides (y = -3 and +3 cm), and
+    their true outward normals."""
+    xs, ys, zs = (np.arange(-a, a + 1e-9, step) for a in (0.05, 0.03, 0.02))
+    top = np.array([(x, y, 0.02) for x in xs for y in ys])
+    sides = [np.array([(x, s * 0.03, z) for x in xs for z in zs[:-1]]) for s in (-1, 1)]
+    points = np.vstack([top, *sides])
+    normals = np.vstack(
+        [np.tile([0.0, 0.0, 1.0], (len(top), 1))]
+        + [np.tile([0.0, s, 0.0], (len(p), 1)) for s, p in zip((-1.0, 1.0), sides, strict=True)]
+    )
+    return points, normals
+
+
+def test_edge_on_normals_point_out_of_the_object() -> None:
+    points, truth = _box_top_and_sides()
+    # the camera, 1 m away, looks down on the box 2 degrees off the plane of its +y side
+    tilt = np.radians(2.0)
+    eye = np.array([0.0, 0.03 + np.sin(tilt), 0.02 + np.cos(tilt)])
+    rng = np.random.default_rng(0)
+    # estimated normals: a degree or so off the truth, and the +y side's of random sign, as the
+    # viewpoint test leaves them on a side seen edge-on
+    noisy = truth + rng.normal(0.0, 0.01, truth.shape)
+    noisy /= np.linalg.norm(noisy, axis=1, keepdims=True)
+    side = np.flatnonzero(truth[:, 1] > 0.5)
+    noisy[side[rng.random(len(side)) < 0.5]] *= -1
+    out = orient_edge_on_normals(points, noisy, eye)
+    assert (np.einsum("ij,ij->i", out[side], truth[side]) > 0).all()
+    rest = np.setdiff1d(np.arange(len(points)), side)
+    np.testing.assert_array_equal(out[rest], noisy[rest])  # seen face-on: as they were
+    np.testing.assert_array_equal(np.abs(out), np.abs(noisy))  # only signs change
+
+
+def test_edge_on_rule_leaves_inner_walls_seen_well_and_vertical_normals() -> None:
+    eye = np.array([-1.0, 0.0, 0.5])
+    points = np.array([[0.04, 0.0, 0.05], [0.0, 0.0, 0.5], [0.0, 0.04, 0.05]])
+    normals = np.array(
+        [
+            [-1.0, 0.0, 0.0],  # a mug's far inner wall, facing its axis and the camera
+            [0.0, 0.0, 1.0],  # vertical, seen edge-on: the rule does not apply
+            [0.0, -1.0, 0.0],  # horizontal, edge-on, into the object: turned out
+        ]
+    )
+    out = orient_edge_on_normals(points, normals, eye)
+    np.testing.assert_array_equal(out[:2], normals[:2])
+    np.testing.assert_array_equal(out[2], [0.0, 1.0, 0.0])
+    assert orient_edge_on_normals(np.zeros((0, 3)), np.zeros((0, 3)), eye).shape == (0, 3)
 
 
 def test_decomposition_covers_every_point_with_small_patches() -> None:

@@ -132,10 +132,10 @@ def test_the_taller_end_is_read_from_the_end_tops() -> None:
     assert taller_end(np.zeros(2), np.zeros(2)) == 1  # degenerate: no turn
 
 
-def _box_top_and_sides(step: float = 0.003) -> tuple[np.ndarray, np.ndarray]:
-    """Points of a 10 x 6 x 4 cm box's top and its two long sides (y = -3 and +3 cm), and
-    their true outward normals."""
-    xs, ys, zs = (np.arange(-a, a + 1e-9, step) for a in (0.05, 0.03, 0.02))
+def _box_top_and_sides() -> tuple[np.ndarray, np.ndarray]:
+    """Points 3 mm apart on a 10 x 6 x 4 cm box's top and its two long sides (y = -3 and
+    +3 cm), and their true outward normals."""
+    xs, ys, zs = (np.arange(-a, a + 1e-9, 0.003) for a in (0.05, 0.03, 0.02))
     top = np.array([(x, y, 0.02) for x in xs for y in ys])
     sides = [np.array([(x, s * 0.03, z) for x in xs for z in zs[:-1]]) for s in (-1, 1)]
     points = np.vstack([top, *sides])

@@ -39,7 +39,7 @@ class CameraFrame:
     rgb: npt.NDArray[np.uint8]  # (H, W, 3)
     depth: FloatArray  # (H, W) metres along the optical axis, 0 where nothing was hit
     segmentation: npt.NDArray[np.int32]  # (H, W) actor id per pixel, 0 for background
-    intrinsics: FloatArray  # (3, 3)
+    intrinsics: FloatArray  # (3, 3) OpenCV: pixel (v, u) has its centre at image point (u, v)
     extrinsics: FloatArray  # (4, 4) camera-to-world pose (OpenCV convention)
     target_id: int = 0  # segmentation id of the target object, 0 when unknown
     #: Ground truth a simulator attaches (``{"values": {attribute: value}, ...}``) for oracle

@@ -19,6 +19,9 @@ if TYPE_CHECKING:
 
 #: OpenGL camera (x right, y up, z back) -> OpenCV camera (x right, y down, z forward).
 GL_TO_CV = np.diag([1.0, -1.0, -1.0, 1.0])
+#: Subtracted from SAPIEN's intrinsic matrix: its principal point is half a pixel further
+#: from the image origin than OpenCV's for the same camera.
+OPENGL_TO_CV_PIXELS = np.array([[0.0, 0.0, 0.5], [0.0, 0.0, 0.5], [0.0, 0.0, 0.0]])
 
 REGION_COLORS = {1: (230, 40, 40), 2: (40, 200, 60), 3: (40, 90, 240)}
 
@@ -419,7 +422,9 @@ class SapienEnvironment:
         depth[pos[..., 3] >= 1.0] = 0.0
         seg = cam.get_picture("Segmentation")
         self._last_mesh_seg = seg[..., 0].astype(np.int32)
-        K = np.asarray(cam.get_intrinsic_matrix(), dtype=np.float64)
+        # SAPIEN's principal point counts pixel centres at u + 0.5 (OpenGL); a frame's
+        # intrinsics follow OpenCV, whose pixel centres lie at whole coordinates
+        K = np.asarray(cam.get_intrinsic_matrix(), dtype=np.float64) - OPENGL_TO_CV_PIXELS
         T = np.asarray(cam.get_model_matrix(), dtype=np.float64) @ GL_TO_CV
         cls = self.model.cls
         values = {

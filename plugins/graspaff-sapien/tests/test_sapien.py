@@ -281,6 +281,33 @@ def test_grasp_episode_task(registries, tmp_path):
         assert (tmp_path / "overview.png").stat().st_size > 1000
 
 
+def test_head_camera_points_are_the_rendered_surface_points():
+    """Back-projecting a frame's depth with its intrinsics (OpenCV: pixel centres at whole
+    coordinates) gives the surface point the renderer saw at each pixel's centre."""
+    from graspaff_sapien.env import rendering_available
+
+    if not rendering_available():
+        pytest.skip("no Vulkan render device")
+    cfg = make_scene_config("office")(distractors=0, head_camera=[160, 120])
+    env = Scene("office", cfg).initialize(0, "box")
+    frame = env.observe()
+    cam = env.world.head_camera
+    pos = np.asarray(cam.get_picture("Position"), dtype=np.float64)
+    hit = frame.depth > 0
+    assert hit.sum() > 1000
+    model = np.asarray(cam.get_model_matrix(), dtype=np.float64)
+    seen = np.column_stack([pos[hit][:, :3], np.ones(int(hit.sum()))]) @ model.T
+    got = frame.point_cloud()
+    assert np.abs(got - seen[:, :3]).max() < 1e-4
+    # and a world point projects back to its own pixel
+    world_to_cam = np.linalg.inv(frame.extrinsics)
+    cam_pts = (np.column_stack([got, np.ones(len(got))]) @ world_to_cam.T)[:, :3]
+    uv = cam_pts @ frame.intrinsics.T
+    v, u = np.nonzero(hit)
+    assert np.abs(uv[:, 0] / uv[:, 2] - u).max() < 1e-3
+    assert np.abs(uv[:, 1] / uv[:, 2] - v).max() < 1e-3
+
+
 def test_scenes_differ_physically():
     heights = {
         name: make_scene_config(name)().support_height

@@ -47,7 +47,7 @@ class OraclePerception:
 
 @dataclass
 class OracleRegionsConfig:
-    min_points: int = 6  # a region needs this many visible points
+    min_points: int = 5  # a region needs this many visible points (as for regions=patches)
 
 
 class OracleRegions:

@@ -101,6 +101,8 @@ class PatchesConfig:
     # object's vertical axis (the viewpoint cannot orient it), not towards the camera
     min_object_points: int = 40
     min_patch_points: int = 6
+    min_region_points: int = 5  # a region is reported from this many points (the d_h metric
+    # counts a ground-truth region from 5 visible points)
     smooth_k: int = 0  # k-NN majority vote on the labels at full resolution (0: off; the
     # refiner's labels need none, a vote erases thin regions)
     clean_components: bool = True  # a region keeps its largest connected piece; strays join
@@ -807,7 +809,7 @@ class Patches:
             )
         info["point_labels"] = point_labels
         eye = frame.extrinsics[:3, 3]
-        return regions_from_labels(pts, point_labels, eye, self.config.min_patch_points), info
+        return regions_from_labels(pts, point_labels, eye, self.config.min_region_points), info
 
     def label(
         self, target: Target, eye: FloatArray

@@ -321,7 +321,7 @@ def test_patches_stage_on_a_synthetic_box() -> None:
     out = Patches(PatchesConfig())(box_scene_frame())
     assert isinstance(out, Regions)
     for r, region in out.regions.items():
-        assert r in (1, 2, 3) and len(region.points) >= 6
+        assert r in (1, 2, 3) and len(region.points) >= PatchesConfig().min_region_points
         assert region.normal is not None and abs(np.linalg.norm(region.normal) - 1) < 1e-9
 
 
@@ -524,3 +524,25 @@ def test_fill_islands_on_no_points_returns_no_labels() -> None:
         np.zeros((0, 3)), np.zeros((0, 2), np.int64), np.zeros(0, np.int64), (4, 4), 0.003
     )
     assert empty.shape == (0,)
+
+
+def test_a_region_is_reported_from_as_few_points_as_the_metric_counts(monkeypatch) -> None:
+    import inspect
+
+    from graspaff.metrics import region_hausdorff
+
+    k = PatchesConfig().min_region_points
+    assert k == inspect.signature(region_hausdorff).parameters["min_points"].default
+    config = PatchesConfig(refine=False, clean_components=False, fill_islands=False)
+    stage = Patches(config)
+
+    def label(self, target, eye):  # region 1 but for k points of region 2, k - 1 of region 3
+        labels = np.ones(len(target.points), np.int64)
+        labels[:k], labels[k : 2 * k - 1] = 2, 3
+        return None, labels, np.ones(len(labels))
+
+    monkeypatch.setattr(Patches, "label", label)
+    regions, _ = stage.run(box_scene_frame())
+    assert isinstance(regions, Regions)
+    assert sorted(regions.regions) == [1, 2]
+    assert len(regions.regions[2].points) == k

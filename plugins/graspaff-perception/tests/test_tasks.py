@@ -78,3 +78,51 @@ def test_train_refuses_refiner_seeds_that_reach_the_context_models(tmp_path: Pat
 
     with pytest.raises(ConfigError, match="refine_instances=150"):
         run(["task=train_perception", "task.refine_instances=150", "task.cnn=false"], tmp_path)
+
+
+@pytest.mark.slow
+def test_the_training_command_twice_gives_the_same_models(tmp_path: Path, monkeypatch) -> None:
+    """The training command is deterministic: every model it writes (the SVM, the refiner,
+    the context model, the CNN and its card) comes out the same again, rendering included
+    (each run has its own dataset cache), so the shipped files can be checked by retraining."""
+    import numpy as np
+    import torch
+
+    small = [
+        "task=train_perception",
+        "task.regions=true",
+        "task.region_instances=1",
+        "task.refine_instances=1",
+        "task.refine_points=3000",
+        "task.refine_members=2",
+        "task.context_instances=1",
+        "task.context_points=3000",
+        "task.context_members=2",
+        "task.n_episodes=30",
+        "task.views=1",
+        "task.test_episodes=6",
+        "task.epochs=1",
+    ]
+    outs = []
+    for k in (1, 2):
+        monkeypatch.setenv("GRASPAFF_CACHE", str(tmp_path / f"cache{k}"))
+        outs.append(tmp_path / f"models{k}")
+        run([*small, f"task.output={outs[-1]}"], tmp_path / f"run{k}")
+    a, b = outs
+    for name in ("regions_svm.npz", "regions_refine.npz", "regions_context.npz"):
+        with (
+            np.load(a / name, allow_pickle=False) as fa,
+            np.load(b / name, allow_pickle=False) as fb,
+        ):
+            assert sorted(fa.files) == sorted(fb.files), name
+            for key in fa.files:
+                assert np.array_equal(fa[key], fb[key]), f"{name}: {key}"
+    wa = torch.load(a / "cnn.pt", weights_only=True)
+    wb = torch.load(b / "cnn.pt", weights_only=True)
+    assert wa.keys() == wb.keys()
+    for key in wa:
+        assert torch.equal(wa[key], wb[key]), f"cnn.pt: {key}"
+    card_a, card_b = (json.loads((d / "cnn.json").read_text()) for d in outs)
+    for card in (card_a, card_b):  # when and how long: the run's, not the model's
+        del card["created"], card["train_seconds"]
+    assert card_a == card_b

@@ -1,7 +1,7 @@
 """``task=train_perception`` and ``task=eval_perception``.
 
-``graspaff task=train_perception`` renders the datasets, trains the region models (the SVM on
-request, the point-wise refiner, the context model) and the CNN and writes
+``graspaff task=train_perception`` renders the datasets, trains the region models (the patch
+SVM, the point-wise refiner, the context model) and the CNN and writes
 ``models/regions_svm.npz``, ``models/regions_refine.npz``, ``models/regions_context.npz``,
 ``models/cnn.pt`` and ``models/cnn.json`` (the model card) into the package (or
 ``task.output``), with progress bars.
@@ -72,8 +72,9 @@ def _progress(ctx: RunContext, description: str) -> Any:
 
 @dataclass
 class TrainPerceptionConfig:
-    regions: bool = False  # retrain the region SVM (opt-in: the shipped one is better, see docs)
-    refine: bool = True  # train the regions' point-wise refiner (on the SVM in use)
+    regions: bool = True  # train the region SVM (false: keep the one in use)
+    refine: bool = True  # train the regions' point-wise refiner (on the SVM just trained, or
+    # the one in use)
     cnn: bool = True  # train the CNN
     region_instances: int = 10  # instances per class for the SVM
     refine_instances: int = 60  # instances per class for the refiner (seeds 100..)
@@ -148,6 +149,12 @@ class TrainPerception:
             raise ConfigError(
                 f"task.refine_instances={c.refine_instances}: the refiner's instance seeds "
                 f"(100..) would reach the context model's (200..); at most 100"
+            )
+        if c.regions and c.context and not c.refine:
+            raise ConfigError(
+                "task.regions=true with task.refine=false: the context model would read a new "
+                "SVM's scores through a refiner trained on another; set task.regions=false to "
+                "keep the SVM in use, or task.refine=true"
             )
         torch.set_num_threads(c.threads)
         out = Path(c.output) if c.output else cnn_mod.MODEL_DIR

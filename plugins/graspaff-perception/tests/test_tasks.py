@@ -80,6 +80,13 @@ def test_train_refuses_refiner_seeds_that_reach_the_context_models(tmp_path: Pat
         run(["task=train_perception", "task.refine_instances=150", "task.cnn=false"], tmp_path)
 
 
+def test_train_refuses_a_new_svm_under_the_refiner_in_use(tmp_path: Path) -> None:
+    from graspaff.registry import ConfigError
+
+    with pytest.raises(ConfigError, match=r"task\.regions=false"):
+        run(["task=train_perception", "task.refine=false", "task.cnn=false"], tmp_path)
+
+
 @pytest.mark.slow
 def test_the_training_command_twice_gives_the_same_models(tmp_path: Path, monkeypatch) -> None:
     """The training command is deterministic: every model it writes (the SVM, the refiner,
@@ -90,7 +97,6 @@ def test_the_training_command_twice_gives_the_same_models(tmp_path: Path, monkey
 
     small = [
         "task=train_perception",
-        "task.regions=true",
         "task.region_instances=1",
         "task.refine_instances=1",
         "task.refine_points=3000",

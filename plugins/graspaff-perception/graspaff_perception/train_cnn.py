@@ -240,6 +240,7 @@ def model_card(
         ),
         "input": {"crop_stored": CROP, "crop_net": settings.crop, "scene_net": list(NET_SCENE)},
         "classes": {**{a: list(VOCABULARY[a]) for a in HEADS}, "object": list(objects)},
+        "data_version": DATA_VERSION,  # of the rendered frames (the dataset cache's key)
         "train_data": {**asdict(train_spec), "n_images": n_train},
         "test_data": {**asdict(test_spec), "n_images": n_test},
         "training": asdict(settings),

@@ -129,6 +129,9 @@ def test_the_training_command_twice_gives_the_same_models(tmp_path: Path, monkey
     for key in wa:
         assert torch.equal(wa[key], wb[key]), f"cnn.pt: {key}"
     card_a, card_b = (json.loads((d / "cnn.json").read_text()) for d in outs)
+    from graspaff_perception.train_cnn import DATA_VERSION
+
+    assert card_a["data_version"] == DATA_VERSION  # which rendered frames it learnt from
     for card in (card_a, card_b):  # when and how long: the run's, not the model's
         del card["created"], card["train_seconds"]
     assert card_a == card_b

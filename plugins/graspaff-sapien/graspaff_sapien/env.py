@@ -422,8 +422,6 @@ class SapienEnvironment:
         depth[pos[..., 3] >= 1.0] = 0.0
         seg = cam.get_picture("Segmentation")
         self._last_mesh_seg = seg[..., 0].astype(np.int32)
-        # SAPIEN's principal point counts pixel centres at u + 0.5 (OpenGL); a frame's
-        # intrinsics follow OpenCV, whose pixel centres lie at whole coordinates
         K = np.asarray(cam.get_intrinsic_matrix(), dtype=np.float64) - OPENGL_TO_CV_PIXELS
         T = np.asarray(cam.get_model_matrix(), dtype=np.float64) @ GL_TO_CV
         cls = self.model.cls

@@ -9,6 +9,8 @@ import numpy as np
 import pytest
 from omegaconf import OmegaConf
 
+from graspaff.figures import project
+
 pytest.importorskip("sapien")
 pytest.importorskip("placo")
 
@@ -300,12 +302,10 @@ def test_head_camera_points_are_the_rendered_surface_points():
     got = frame.point_cloud()
     assert np.abs(got - seen[:, :3]).max() < 1e-4
     # and a world point projects back to its own pixel
-    world_to_cam = np.linalg.inv(frame.extrinsics)
-    cam_pts = (np.column_stack([got, np.ones(len(got))]) @ world_to_cam.T)[:, :3]
-    uv = cam_pts @ frame.intrinsics.T
+    uv = project(frame, got)
     v, u = np.nonzero(hit)
-    assert np.abs(uv[:, 0] / uv[:, 2] - u).max() < 1e-3
-    assert np.abs(uv[:, 1] / uv[:, 2] - v).max() < 1e-3
+    assert np.abs(uv[:, 0] - u).max() < 1e-3
+    assert np.abs(uv[:, 1] - v).max() < 1e-3
 
 
 def test_scenes_differ_physically():

@@ -37,7 +37,7 @@ import zipfile
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -61,10 +61,16 @@ from graspaff_perception.geometry import (
     row_norms,
     voxel_downsample,
 )
-from graspaff_perception.refine import PointEnsemble, context_features, n_context_features
+from graspaff_perception.refine import (
+    PointEnsemble,
+    PointTrees,
+    context_features,
+    n_context_features,
+)
 from graspaff_perception.svm import RbfSvm
 
 STAGE = "regionsFromCloud"
+M = TypeVar("M", PointEnsemble, PointTrees)
 UP = np.array([0.0, 0.0, 1.0])
 MODEL_DIR = Path(__file__).resolve().parent / "models"
 DEFAULT_SVM = MODEL_DIR / "regions_svm.npz"
@@ -78,9 +84,10 @@ class PatchesConfig:
     model: str = ""  # SVM file (.npz); empty: the shipped models/regions_svm.npz
     refine: bool = True  # point-wise labels from the refiner (else every point takes its patch's)
     refiner: str = ""  # refiner file (.npz); empty: the shipped models/regions_refine.npz
-    context: bool = True  # re-label the refiner's points from their neighbours' probabilities
+    context: bool = True  # re-label the points the refiner was unsure of from their
+    # neighbours' probabilities
     context_model: str = ""  # its file (.npz); empty: the shipped models/regions_context.npz
-    context_weight: float = 0.5  # its probabilities' weight against the refiner's (mean of both)
+    context_below: float = 0.999  # "unsure": the refiner's largest probability is under this
     # segmentation without the mask
     support_threshold_m: float = 0.006
     max_support_tilt_deg: float = 20.0
@@ -697,7 +704,7 @@ class Patches:
         self.config = config
         self.svm: RbfSvm | None = None
         self.refiner: PointEnsemble | None = None
-        self.context: PointEnsemble | None = None
+        self.context: PointTrees | None = None
         self.model_error = ""  # why the stage cannot run (missing or unusable model files)
         path = Path(config.model) if config.model else DEFAULT_SVM
         if not path.exists():
@@ -711,7 +718,8 @@ class Patches:
         if not config.refine:
             return
         n_scores = len(self.svm.classes)
-        self.refiner = self._ensemble(
+        self.refiner = self._point_model(
+            PointEnsemble,
             Path(config.refiner) if config.refiner else DEFAULT_REFINER,
             "region refiner",
             N_POINT_FEATURES + n_scores,
@@ -722,7 +730,8 @@ class Patches:
             return
         n_context = n_context_features(len(self.refiner.classes))
         cpath = Path(config.context_model) if config.context_model else DEFAULT_CONTEXT
-        self.context = self._ensemble(
+        self.context = self._point_model(
+            PointTrees,
             cpath,
             "region context model",
             self.refiner.n_features + n_context,
@@ -738,16 +747,17 @@ class Patches:
             )
             self.context = None
 
-    def _ensemble(
-        self, path: Path, what: str, n_features: int, layout: str, switch: str
-    ) -> PointEnsemble | None:
-        """The ensemble saved at ``path``, or None with :attr:`model_error` saying why."""
+    def _point_model(
+        self, kind: type[M], path: Path, what: str, n_features: int, layout: str, switch: str
+    ) -> M | None:
+        """The ``kind`` of model saved at ``path``, or None with :attr:`model_error` saying
+        why."""
         retrain = "run `graspaff task=train_perception task.cnn=false`"
         if not path.exists():
             self.model_error = f"no {what} at {path}; {retrain} or set {switch}=false"
             return None
         try:
-            model, _ = PointEnsemble.load(path)
+            model, _ = kind.load(path)
         except (OSError, ValueError, KeyError, zipfile.BadZipFile) as exc:
             self.model_error = f"unreadable {what} {path}: {type(exc).__name__}: {exc}"
             return None
@@ -816,7 +826,8 @@ class Patches:
     ) -> tuple[Decomposition, npt.NDArray[np.int64], FloatArray]:
         """Decompose the target's points and label every (full-resolution) point: the SVM label
         of its nearest down-sampled point's patch, or the refiner's from the point's own
-        features and that patch's SVM scores, re-read by the context model when there is one.
+        features and that patch's SVM scores; the points it was unsure of (largest
+        probability under ``context_below``) re-read by the context model when there is one.
         Also each label's confidence (the last model's probability; 0 for SVM labels)."""
         assert self.svm is not None
         pts = target.points
@@ -835,8 +846,10 @@ class Patches:
             if self.context is None:
                 return dec, classes[np.argmax(prob, axis=1)], prob.max(axis=1)
             ctx = context_features(pts, target.pixels, prob)
-            w = self.config.context_weight
-            mixed = w * self.context.probabilities(np.hstack([x, ctx])) + (1 - w) * prob
+            mixed = prob.copy()
+            unsure = prob.max(axis=1) < self.config.context_below
+            if unsure.any():
+                mixed[unsure] = self.context.probabilities(np.hstack([x[unsure], ctx[unsure]]))
             labels = keep_regions(
                 classes[np.argmax(prob, axis=1)],
                 classes[np.argmax(mixed, axis=1)],

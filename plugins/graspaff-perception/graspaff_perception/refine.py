@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import io
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -263,3 +263,173 @@ def fit_point_ensemble(
         idx = rng.choice(len(x), n, replace=False) if n < len(x) else np.arange(len(x))
         fitted.append(fit_point_mlp(x[idx], y[idx], seed=seed + j, **kwargs))
     return PointEnsemble(tuple(fitted))
+
+
+@dataclass(frozen=True)
+class PointTrees:
+    """Gradient-boosted decision trees over point features (multi-class: one tree per class
+    and round, softmax of the summed leaf values), stored as arrays and evaluated in numpy.
+
+    Node ``k`` of tree ``t`` sends a point to ``left[t, k]`` when its feature
+    ``feature[t, k]`` is at most ``threshold[t, k]`` (a missing value where
+    ``missing_left[t, k]``), else to ``right[t, k]``; a leaf is its own child, so every
+    point has reached its leaf after ``depth`` steps.  A tree adds ``value`` at that leaf to
+    the logit of class ``tree_class[t]``, starting from ``baseline``."""
+
+    classes: npt.NDArray[np.int64]
+    n_inputs: int
+    baseline: FloatArray  # (C,)
+    tree_class: npt.NDArray[np.int64]  # (T,) index into classes
+    feature: npt.NDArray[np.int64]  # (T, M)
+    threshold: FloatArray  # (T, M)
+    left: npt.NDArray[np.int64]  # (T, M)
+    right: npt.NDArray[np.int64]  # (T, M)
+    missing_left: npt.NDArray[np.bool_]  # (T, M)
+    value: FloatArray  # (T, M)
+    depth: int
+    _children: npt.NDArray[np.int32] = field(init=False, repr=False, compare=False)
+    _roots: npt.NDArray[np.int32] = field(init=False, repr=False, compare=False)
+    _onehot: FloatArray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        n_trees, width = self.feature.shape
+        root = np.arange(n_trees, dtype=np.int32)[:, None] * width
+        # flat node indices: children[2k] is node k's right child, children[2k + 1] its left
+        children = np.stack([self.right + root, self.left + root], axis=-1).astype(np.int32)
+        onehot = np.zeros((n_trees, len(self.classes)))
+        onehot[np.arange(n_trees), self.tree_class] = 1.0
+        object.__setattr__(self, "_children", children.ravel())
+        object.__setattr__(self, "_roots", root.ravel())
+        object.__setattr__(self, "_onehot", onehot)
+
+    @property
+    def n_features(self) -> int:
+        return self.n_inputs
+
+    def logits(self, x: FloatArray) -> FloatArray:
+        """The summed leaf values per class, plus the baseline."""
+        x = np.asarray(x, dtype=np.float64)
+        n = len(x)
+        node = np.broadcast_to(self._roots, (n, len(self._roots))).copy()
+        rows = (np.arange(n, dtype=np.int32) * self.n_inputs)[:, None]
+        feature = self.feature.ravel().astype(np.int32)
+        threshold, xs = self.threshold.ravel(), x.ravel()
+        missing = self.missing_left.ravel() if np.isnan(xs).any() else None
+        for _ in range(self.depth):
+            v = xs[rows + feature[node]]
+            go_left = v <= threshold[node]
+            if missing is not None:
+                go_left |= np.isnan(v) & missing[node]
+            node = self._children[2 * node + go_left]
+        out: FloatArray = self.value.ravel()[node] @ self._onehot + self.baseline
+        return out
+
+    def probabilities(self, x: FloatArray) -> FloatArray:
+        """Softmax over the classes (columns in ``classes`` order)."""
+        z = self.logits(x)
+        e = np.exp(z - z.max(axis=1, keepdims=True))
+        return e / e.sum(axis=1, keepdims=True)
+
+    def predict(self, x: FloatArray) -> npt.NDArray[np.int64]:
+        return self.classes[np.argmax(self.logits(x), axis=1)]
+
+    def save(self, path: Path, meta: dict[str, Any] | None = None) -> None:
+        """One ``.npz`` of the arrays (``kind`` "trees") and the JSON ``meta``."""
+        arrays: dict[str, np.ndarray] = {
+            "kind": np.array("trees"),
+            "meta": np.frombuffer(json.dumps(meta or {}).encode(), dtype=np.uint8),
+            "n_inputs": np.array(self.n_inputs),
+            "depth": np.array(self.depth),
+        }
+        for k in TREE_ARRAYS:
+            arrays[k] = getattr(self, k)
+        buf = io.BytesIO()
+        np.savez_compressed(buf, **arrays)  # type: ignore[arg-type]
+        atomic_write_bytes(path, buf.getvalue())
+
+    @classmethod
+    def load(cls, path: Path) -> tuple[PointTrees, dict[str, Any]]:
+        with np.load(path, allow_pickle=False) as f:
+            got = {k: f[k] for k in TREE_ARRAYS}
+            meta = json.loads(bytes(f["meta"]).decode() or "{}")
+            return (
+                cls(n_inputs=int(f["n_inputs"]), depth=int(f["depth"]), **got),
+                meta,
+            )
+
+
+TREE_ARRAYS = (
+    "classes",
+    "baseline",
+    "tree_class",
+    "feature",
+    "threshold",
+    "left",
+    "right",
+    "missing_left",
+    "value",
+)
+
+
+def fit_point_trees(
+    x: FloatArray,
+    y: npt.NDArray[np.int64],
+    rounds: int = 200,
+    learning_rate: float = 0.1,
+    max_leaves: int = 31,
+    max_depth: int = 10,
+    seed: int = 0,
+) -> PointTrees:
+    """Train scikit-learn's histogram gradient boosting (no early stopping) and keep the
+    trees as arrays."""
+    from sklearn.ensemble import HistGradientBoostingClassifier
+
+    clf = HistGradientBoostingClassifier(
+        max_iter=rounds,
+        learning_rate=learning_rate,
+        max_leaf_nodes=max_leaves,
+        max_depth=max_depth,
+        early_stopping=False,
+        random_state=seed,
+    )
+    clf.fit(x, y)
+    return trees_from_sklearn(clf, x.shape[1])
+
+
+def trees_from_sklearn(clf: Any, n_inputs: int) -> PointTrees:
+    """A fitted ``HistGradientBoostingClassifier``'s trees as :class:`PointTrees` (numerical
+    features; three or more classes)."""
+    trees = [t.nodes for per_round in clf._predictors for t in per_round]
+    width = max(len(t) for t in trees)
+    shape = (len(trees), width)
+    feature = np.zeros(shape, np.int64)
+    threshold = np.zeros(shape)
+    left = np.tile(np.arange(width, dtype=np.int64), (len(trees), 1))  # leaves: themselves
+    right = left.copy()
+    missing_left = np.zeros(shape, bool)
+    value = np.zeros(shape)
+    for t, nodes in enumerate(trees):
+        k = np.arange(len(nodes))
+        inner = ~nodes["is_leaf"].astype(bool)
+        feature[t, k] = np.where(inner, nodes["feature_idx"], 0)
+        threshold[t, k] = nodes["num_threshold"]
+        left[t, k[inner]] = nodes["left"][inner]
+        right[t, k[inner]] = nodes["right"][inner]
+        missing_left[t, k] = nodes["missing_go_to_left"].astype(bool)
+        value[t, k] = np.where(inner, 0.0, nodes["value"])
+    n_classes = len(clf.classes_)
+    per_round = len(clf._predictors[0])
+    depth = max(int(t["depth"].max()) for t in trees)
+    return PointTrees(
+        classes=np.asarray(clf.classes_, np.int64),
+        n_inputs=n_inputs,
+        baseline=np.asarray(clf._baseline_prediction, np.float64).ravel()[:n_classes],
+        tree_class=np.tile(np.arange(per_round, dtype=np.int64), len(clf._predictors)),
+        feature=feature,
+        threshold=threshold,
+        left=left,
+        right=right,
+        missing_left=missing_left,
+        value=value,
+        depth=depth,
+    )

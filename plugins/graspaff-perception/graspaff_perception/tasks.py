@@ -83,8 +83,8 @@ class TrainPerceptionConfig:
     refine_members: int = 3  # refiner: perceptrons in its ensemble (seeds 100.., mean output)
     context: bool = True  # train the regions' context model (on the refiner in use)
     context_instances: int = 20  # instances per class for it (seeds 200..: not the refiner's)
-    context_points: int = 500_000  # context model: training points per member (of 2 000 a view)
-    context_members: int = 3  # context model: perceptrons in its ensemble (seeds 200.., mean)
+    context_rounds: int = 200  # context model: boosting rounds (31-leaf trees, one a region)
+    context_depth: int = 10  # context model: the trees' largest depth
     n_episodes: int = 1500  # CNN: scene episodes (one new object instance each)
     views: int = 2  # CNN: head-camera views per episode (rest posture, then jittered)
     test_episodes: int = 210  # CNN: held-out episodes (unseen instances), one view each
@@ -103,7 +103,7 @@ def _point_model_card(
     max_points: int,
     **models: str,
 ) -> dict[str, Any]:
-    """The metadata saved with a refiner or context model: its data, the models it reads."""
+    """The metadata saved with the refiner: its data, the models it reads."""
     return {
         "n_instances": n_instances,
         "seed": seed,
@@ -124,7 +124,7 @@ class TrainPerception:
         import torch
 
         from graspaff_perception import cnn as cnn_mod
-        from graspaff_perception.patches import DEFAULT_REFINER, DEFAULT_SVM
+        from graspaff_perception.patches import DEFAULT_REFINER, DEFAULT_SVM, PatchesConfig
         from graspaff_perception.refine import PointEnsemble
         from graspaff_perception.svm import RbfSvm
         from graspaff_perception.train_cnn import (
@@ -209,19 +209,23 @@ class TrainPerception:
                     refiner,
                     n_instances=c.context_instances,
                     seed=200 + c.seed,
-                    max_points=c.context_points,
-                    members=c.context_members,
+                    rounds=c.context_rounds,
+                    max_depth=c.context_depth,
                     progress=lambda i, n: bar.update(t, completed=i, total=n, info=""),
                 )
-                meta = _point_model_card(
-                    got,
-                    c.context_instances,
-                    200 + c.seed,
-                    c.context_members,
-                    c.context_points,
-                    svm=svm_path.name,
-                    refiner=refiner_path.name,
-                )
+                meta = {
+                    "n_instances": c.context_instances,
+                    "seed": 200 + c.seed,
+                    "svm": svm_path.name,
+                    "refiner": refiner_path.name,
+                    "n_views": got.n_views,
+                    "n_points": got.n_points,
+                    "points": f"those with the refiner's largest probability under "
+                    f"{PatchesConfig().context_below} among 2000 random points a view",
+                    "rounds": c.context_rounds,
+                    "max_depth": c.context_depth,
+                    "train_accuracy": got.train_accuracy,
+                }
                 got.model.save(out / "regions_context.npz", meta)
                 result["context"] = meta
             if c.cnn:

@@ -43,7 +43,13 @@ from graspaff_perception.patches import (
     point_features,
     segment_target,
 )
-from graspaff_perception.refine import PointEnsemble, context_features, fit_point_ensemble
+from graspaff_perception.refine import (
+    PointEnsemble,
+    PointTrees,
+    context_features,
+    fit_point_ensemble,
+    fit_point_trees,
+)
 from graspaff_perception.scene_data import LabelledFrame, SceneRenderer, labelled_frames, plan
 from graspaff_perception.svm import RbfSvm, fit_rbf_svm
 
@@ -109,8 +115,9 @@ def point_dataset(
 ) -> tuple[FloatArray, np.ndarray] | None:
     """Features and ground-truth region of (at most ``per_view``, a random subset of) the
     full-resolution target points of one view, as the refiner sees them at run time, or with
-    ``refiner`` as the context model sees them (the refiner's inputs, then the context
-    features of its probabilities on all the view's points)."""
+    ``refiner`` as the context model sees them: of those, the ones the refiner is unsure of
+    (``config.context_below``), with its inputs, then the context features of its
+    probabilities on all the view's points."""
     got = _decomposed_view(lf, config)
     if got is None:
         return None
@@ -123,6 +130,7 @@ def point_dataset(
     else:
         x = point_features(dec, scores, target.points)
         prob = refiner.probabilities(x)
+        idx = idx[prob[idx].max(axis=1) < config.context_below]
         x = np.hstack([x, context_features(target.points, target.pixels, prob)])[idx]
     y = truth[idx]
     return x[y > 0], y[y > 0]
@@ -131,6 +139,14 @@ def point_dataset(
 @dataclass
 class RefinerTrainResult:
     model: PointEnsemble
+    n_views: int
+    n_points: int
+    train_accuracy: float
+
+
+@dataclass
+class ContextTrainResult:
+    model: PointTrees
     n_views: int
     n_points: int
     train_accuracy: float
@@ -152,6 +168,26 @@ def _fit_points(
     """Render ``n_instances`` views per class (instance seeds ``seed..``), collect
     :func:`point_dataset`'s points and fit an ensemble of ``members`` perceptrons, each on
     its own seeded random subset of at most ``max_points`` of them."""
+    x, y, n_views = _collect_points(
+        svm, n_instances, seed, config, classes, progress, per_view, refiner
+    )
+    model = fit_point_ensemble(x, y, members, points_per_member=max_points, seed=seed, **fit)
+    acc = float((model.predict(x) == y).mean())  # over all the rendered points
+    return RefinerTrainResult(model, n_views, len(x), acc)
+
+
+def _collect_points(
+    svm: RbfSvm,
+    n_instances: int,
+    seed: int,
+    config: PatchesConfig | None,
+    classes: Sequence[str] | None,
+    progress: Progress | None,
+    per_view: int,
+    refiner: PointEnsemble | None = None,
+) -> tuple[FloatArray, npt.NDArray[np.int64], int]:
+    """:func:`point_dataset`'s points of ``n_instances`` rendered views per class (instance
+    seeds ``seed..``), and the number of views that gave any."""
     config = config or PatchesConfig()
     classes = list(classes or load_catalogue())
     xs, ys = [], []
@@ -164,10 +200,7 @@ def _fit_points(
             ys.append(got[1])
         if progress:
             progress(k + 1, total)
-    x, y = np.concatenate(xs), np.concatenate(ys)
-    model = fit_point_ensemble(x, y, members, points_per_member=max_points, seed=seed, **fit)
-    acc = float((model.predict(x) == y).mean())  # over all the rendered points
-    return RefinerTrainResult(model, len(xs), len(x), acc)
+    return np.concatenate(xs), np.concatenate(ys), len(xs)
 
 
 def train_region_refiner(
@@ -193,26 +226,21 @@ def train_region_context(
     seed: int = 200,
     config: PatchesConfig | None = None,
     classes: Sequence[str] | None = None,
-    max_points: int = 500_000,
-    members: int = 3,
+    rounds: int = 200,
+    max_depth: int = 10,
     progress: Progress | None = None,
-) -> RefinerTrainResult:
-    """The context model on ``refiner``'s probabilities: 2 000 points a view, perceptrons of
-    64-64 units.  Its instance seeds must be ones the refiner was not trained on, so that
-    the refiner makes there the mistakes it makes on new objects."""
-    return _fit_points(
-        svm,
-        n_instances,
-        seed,
-        config,
-        classes,
-        max_points,
-        members,
-        progress,
-        per_view=2000,
-        refiner=refiner,
-        hidden=(64, 64),
+) -> ContextTrainResult:
+    """The context model on ``refiner``'s probabilities: gradient-boosted trees
+    (:func:`fit_point_trees`, ``rounds`` of 31-leaf trees at most ``max_depth`` deep) on the
+    points the refiner is unsure of among 2 000 random points of each view.  Its instance seeds
+    must be ones the refiner was not trained on, so that the refiner makes there the
+    mistakes it makes on new objects."""
+    x, y, n_views = _collect_points(
+        svm, n_instances, seed, config, classes, progress, per_view=2000, refiner=refiner
     )
+    model = fit_point_trees(x, y, rounds=rounds, max_depth=max_depth, seed=seed)
+    acc = float((model.predict(x) == y).mean())
+    return ContextTrainResult(model, n_views, len(x), acc)
 
 
 @dataclass

@@ -1,7 +1,15 @@
 import numpy as np
 import pytest
 from graspaff_perception.patches import N_POINT_FEATURES, Decomposition, point_features
-from graspaff_perception.refine import PointEnsemble, PointMlp, fit_point_ensemble, fit_point_mlp
+from graspaff_perception.refine import (
+    PointEnsemble,
+    PointMlp,
+    PointTrees,
+    fit_point_ensemble,
+    fit_point_mlp,
+    fit_point_trees,
+    trees_from_sklearn,
+)
 
 
 def test_numpy_mlp_matches_its_training_and_round_trips(tmp_path) -> None:
@@ -55,6 +63,42 @@ def test_ensemble_averages_its_members_and_round_trips(tmp_path) -> None:
         PointEnsemble((ens.members[0], fit_point_mlp(x[:, :3], y, hidden=(4,), max_iter=5)))
     with pytest.raises(ValueError, match="at least one member"):
         PointEnsemble(())
+
+
+def test_numpy_trees_give_scikit_learns_probabilities_and_round_trip(tmp_path) -> None:
+    from sklearn.ensemble import HistGradientBoostingClassifier
+
+    rng = np.random.default_rng(4)
+    x = np.vstack([rng.normal(m, 0.9, (200, 4)) for m in (0, 1, 2)])
+    y = np.repeat([1, 2, 3], 200)
+    clf = HistGradientBoostingClassifier(max_iter=15, max_leaf_nodes=7, random_state=0)
+    clf.fit(x, y)
+    trees = trees_from_sklearn(clf, 4)
+    assert trees.n_features == 4 and trees.feature.shape[0] == 15 * 3
+    test = rng.normal(1, 1.5, (300, 4))
+    np.testing.assert_allclose(trees.probabilities(test), clf.predict_proba(test), atol=1e-12)
+    np.testing.assert_array_equal(trees.predict(test), clf.predict(test))
+    test[::7, 2] = np.nan  # missing: each node's side (none in training: its larger child)
+    np.testing.assert_allclose(trees.probabilities(test), clf.predict_proba(test), atol=1e-12)
+    path = tmp_path / "t.npz"
+    trees.save(path, {"rounds": 15})
+    back, meta = PointTrees.load(path)
+    assert meta == {"rounds": 15}
+    np.testing.assert_array_equal(back.probabilities(test), trees.probabilities(test))
+
+
+def test_fitted_trees_learn_a_sharp_threshold_and_are_deterministic() -> None:
+    """What the context model is for: a region boundary at an exact value of a feature."""
+    rng = np.random.default_rng(9)
+    x = rng.uniform(0, 1, (3000, 3))
+    y = np.where(x[:, 0] < 0.333, 1, np.where(x[:, 0] < 0.667, 2, 3))
+    a = fit_point_trees(x, y, rounds=20, max_depth=4, seed=1)
+    b = fit_point_trees(x, y, rounds=20, max_depth=4, seed=1)
+    np.testing.assert_array_equal(a.threshold, b.threshold)
+    np.testing.assert_array_equal(a.value, b.value)
+    grid = np.column_stack([np.linspace(0, 1, 1001), np.full(1001, 0.5), np.full(1001, 0.5)])
+    wrong = a.predict(grid) != np.where(grid[:, 0] < 0.333, 1, np.where(grid[:, 0] < 0.667, 2, 3))
+    assert wrong.sum() <= 4  # boundaries placed to within two thousandths
 
 
 def test_point_features_follow_the_canonical_frame() -> None:

@@ -389,7 +389,7 @@ def test_unusable_model_files_are_named_in_the_no_result(tmp_path) -> None:
 
 
 def test_context_model_is_optional_and_an_unusable_one_is_named(tmp_path) -> None:
-    from graspaff_perception.refine import PointEnsemble, fit_point_mlp
+    from graspaff_perception.refine import PointEnsemble, fit_point_mlp, fit_point_trees
 
     plain = Patches(PatchesConfig(context=False))
     assert plain.context is None and isinstance(plain(box_scene_frame()), Regions)
@@ -398,16 +398,38 @@ def test_context_model_is_optional_and_an_unusable_one_is_named(tmp_path) -> Non
     assert "context model" in got.detail and "regions.context=false" in got.detail
     rng = np.random.default_rng(0)
     other = tmp_path / "other.npz"  # fitted on the refiner's 19 inputs only: 35 expected
-    small = fit_point_mlp(rng.normal(size=(60, 19)), np.repeat([1, 2, 3], 20), (4,), max_iter=5)
-    PointEnsemble((small,)).save(other)
+    fit_point_trees(rng.normal(size=(60, 19)), np.repeat([1, 2, 3], 20), rounds=2).save(other)
     got = Patches(PatchesConfig(context_model=str(other)))(box_scene_frame())
     assert isinstance(got, NoResult) and "takes 19 features, expected 35" in got.detail
     two = tmp_path / "two.npz"  # the right width, but regions 1 and 2 only
-    small = fit_point_mlp(rng.normal(size=(60, 35)), np.repeat([1, 2], 30), (4,), max_iter=5)
-    PointEnsemble((small,)).save(two)
+    fit_point_trees(rng.normal(size=(60, 35)), np.repeat([1, 2], 30), rounds=2).save(two)
     got = Patches(PatchesConfig(context_model=str(two)))(box_scene_frame())
     assert isinstance(got, NoResult) and got.reason == "no model"
     assert "gives regions [1, 2], the refiner [1, 2, 3]" in got.detail
+    mlp = tmp_path / "mlp.npz"  # a perceptron file where trees are expected
+    small = fit_point_mlp(rng.normal(size=(60, 35)), np.repeat([1, 2, 3], 20), (4,), max_iter=5)
+    PointEnsemble((small,)).save(mlp)
+    got = Patches(PatchesConfig(context_model=str(mlp)))(box_scene_frame())
+    assert isinstance(got, NoResult) and "unreadable region context model" in got.detail
+
+
+def test_the_context_model_reads_only_the_points_the_refiner_was_unsure_of() -> None:
+    frame = box_scene_frame()
+    refiner_only = Patches(PatchesConfig(context=False)).run(frame)[1]["point_labels"]
+    none_unsure = Patches(PatchesConfig(context_below=0.0)).run(frame)[1]["point_labels"]
+    np.testing.assert_array_equal(none_unsure, refiner_only)
+    impl = Patches(PatchesConfig(context_below=1.01))  # every point re-read
+    seen: list[int] = []
+    assert impl.context is not None
+    probabilities = impl.context.probabilities
+
+    def spy(x: np.ndarray) -> np.ndarray:
+        seen.append(len(x))
+        return probabilities(x)
+
+    object.__setattr__(impl.context, "probabilities", spy)
+    info = impl.run(frame)[1]
+    assert seen == [len(info["points"])]
 
 
 def test_keep_regions_lets_the_context_move_a_boundary_but_not_remove_a_region() -> None:

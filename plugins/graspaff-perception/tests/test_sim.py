@@ -59,16 +59,20 @@ def test_the_context_model_is_trained_on_what_it_sees_at_run_time(renderer) -> N
     _, info = stage.run(lf.frame)
     n = len(info["points"])
     got = point_dataset(lf, config, stage.svm, n, np.random.default_rng(3), stage.refiner)
-    assert got is not None
+    every = point_dataset(lf, config, stage.svm, n, np.random.default_rng(3))  # refiner's rows
+    assert got is not None and every is not None
     x, y = got
     assert x.shape[1] == stage.context.n_features and set(np.unique(y)) <= {1, 2, 3}
-    # the training rows are the run's points in a seeded order (those with a region)
+    # every point, in a seeded order (every target pixel has a region, so none is dropped)
     order = np.random.default_rng(3).choice(n, n, replace=False)
     truth = lf.region_mask[info["pixels"][:, 0], info["pixels"][:, 1]][order]
-    np.testing.assert_array_equal(y, truth[truth > 0])
-    assert (truth > 0).all()  # every target pixel has a region, so x holds every point
-    # the run's labels are those of the mean of both models' probabilities (regions kept)
-    refined = stage.refiner.probabilities(x[:, : stage.refiner.n_features])
-    mixed = 0.5 * stage.context.probabilities(x) + 0.5 * refined
-    labels = keep_regions(refined.argmax(1) + 1, mixed.argmax(1) + 1, config.min_patch_points)
-    np.testing.assert_array_equal(labels, info["point_labels"][order])
+    assert (truth > 0).all()
+    np.testing.assert_array_equal(every[1], truth)
+    # the context model's rows: those of the points the refiner was unsure of
+    unsure = stage.refiner.probabilities(every[0]).max(axis=1) < config.context_below
+    assert 0 < unsure.sum() < n
+    np.testing.assert_array_equal(x[:, : stage.refiner.n_features], every[0][unsure])
+    np.testing.assert_array_equal(y, truth[unsure])
+    # where the run re-read them, its labels are the context model's (no region was lost)
+    labels = stage.context.predict(x)
+    np.testing.assert_array_equal(labels, info["point_labels"][order[unsure]])

@@ -49,7 +49,7 @@ def test_scene_frames_labels_and_stages(renderer) -> None:
 
 
 def test_the_context_model_is_trained_on_what_it_sees_at_run_time(renderer) -> None:
-    from graspaff_perception.patches import Patches, PatchesConfig, keep_regions
+    from graspaff_perception.patches import Patches, PatchesConfig
     from graspaff_perception.train_regions import point_dataset
 
     lf = renderer.render("kitchen", "mug", 10_001, np.random.default_rng(1), views=1)[0]

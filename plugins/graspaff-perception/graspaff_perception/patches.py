@@ -66,6 +66,7 @@ from graspaff_perception.refine import (
     PointTrees,
     context_features,
     n_context_features,
+    unsure_points,
 )
 from graspaff_perception.svm import RbfSvm
 
@@ -847,7 +848,7 @@ class Patches:
                 return dec, classes[np.argmax(prob, axis=1)], prob.max(axis=1)
             ctx = context_features(pts, target.pixels, prob)
             mixed = prob.copy()
-            unsure = prob.max(axis=1) < self.config.context_below
+            unsure = unsure_points(prob, ctx, self.config.context_below)
             if unsure.any():
                 mixed[unsure] = self.context.probabilities(np.hstack([x[unsure], ctx[unsure]]))
             labels = keep_regions(

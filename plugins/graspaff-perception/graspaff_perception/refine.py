@@ -11,13 +11,16 @@ The members are trained with scikit-learn on the same rendered, ground-truth-lab
 the SVM and stored as plain arrays (``.npz``, ``allow_pickle=False``), evaluated in numpy.
 
 The context stage (``context=true``) is auto-context (Tu & Bai, "Auto-context and its
-application to high-level vision tasks", CVPR 2008): a second ensemble of the same kind reads
-every point's refiner inputs together with the refiner's probabilities around it
-(:func:`context_features`: in image windows round its pixel and over its nearest points in
-3-D, with how much of the window the target fills and how far its neighbours are), and gives
-the final probabilities.  It is trained on views the refiner has not seen, so it learns where
-the refiner's mistakes lie: a confident pixel of another region at an edge, inside a region
-that surrounds it, is one; a thin band that the geometry says is there is not.
+application to high-level vision tasks", CVPR 2008): gradient-boosted decision trees
+(:class:`PointTrees`) read the refiner inputs of every point the refiner was unsure of,
+together with the refiner's probabilities around it (:func:`context_features`: in image
+windows round its pixel and over its nearest points in 3-D, with how much of the window the
+target fills and how far its neighbours are), and give those points' final probabilities.
+Trees, because the boundaries left to place lie at exact proportions of an object on faces
+with nothing else to mark them, and a tree splits a feature at an exact value.  They are
+trained on views the refiner has not seen, so they learn where the refiner's mistakes lie: a
+pixel of another region at an edge, inside a region that surrounds it, is one; a thin band
+that the geometry says is there is not.
 """
 
 from __future__ import annotations
@@ -89,6 +92,17 @@ def context_features(
         spacing = [np.ones(n), np.ones(n)]
     cols += [(d / max(float(median(d)), 1e-12))[:, None] for d in spacing]
     return np.hstack(cols)
+
+
+def unsure_points(prob: FloatArray, context: FloatArray, below: float) -> npt.NDArray[np.bool_]:
+    """The points the context model re-reads: those whose refiner probability ``prob`` is
+    under ``below`` for every region, and those whose 3×3 image window (``context``, the
+    :func:`context_features` of ``prob``) gives their region under half the mean probability
+    (a lone pixel of one region among another's, however sure the refiner was)."""
+    label = np.argmax(prob, axis=1)
+    window = context[np.arange(len(prob)), prob.shape[1] + label]
+    out: npt.NDArray[np.bool_] = (prob.max(axis=1) < below) | (window < 0.5)
+    return out
 
 
 def _row_reduce(op: np.ufunc, x: FloatArray) -> FloatArray:

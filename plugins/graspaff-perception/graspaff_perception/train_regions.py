@@ -49,6 +49,7 @@ from graspaff_perception.refine import (
     context_features,
     fit_point_ensemble,
     fit_point_trees,
+    unsure_points,
 )
 from graspaff_perception.scene_data import LabelledFrame, SceneRenderer, labelled_frames, plan
 from graspaff_perception.svm import RbfSvm, fit_rbf_svm
@@ -130,8 +131,9 @@ def point_dataset(
     else:
         x = point_features(dec, scores, target.points)
         prob = refiner.probabilities(x)
-        idx = idx[prob[idx].max(axis=1) < config.context_below]
-        x = np.hstack([x, context_features(target.points, target.pixels, prob)])[idx]
+        ctx = context_features(target.points, target.pixels, prob)
+        idx = idx[unsure_points(prob[idx], ctx[idx], config.context_below)]
+        x = np.hstack([x, ctx])[idx]
     y = truth[idx]
     return x[y > 0], y[y > 0]
 
@@ -150,30 +152,6 @@ class ContextTrainResult:
     n_views: int
     n_points: int
     train_accuracy: float
-
-
-def _fit_points(
-    svm: RbfSvm,
-    n_instances: int,
-    seed: int,
-    config: PatchesConfig | None,
-    classes: Sequence[str] | None,
-    max_points: int,
-    members: int,
-    progress: Progress | None,
-    per_view: int,
-    refiner: PointEnsemble | None = None,
-    **fit: Any,
-) -> RefinerTrainResult:
-    """Render ``n_instances`` views per class (instance seeds ``seed..``), collect
-    :func:`point_dataset`'s points and fit an ensemble of ``members`` perceptrons, each on
-    its own seeded random subset of at most ``max_points`` of them."""
-    x, y, n_views = _collect_points(
-        svm, n_instances, seed, config, classes, progress, per_view, refiner
-    )
-    model = fit_point_ensemble(x, y, members, points_per_member=max_points, seed=seed, **fit)
-    acc = float((model.predict(x) == y).mean())  # over all the rendered points
-    return RefinerTrainResult(model, n_views, len(x), acc)
 
 
 def _collect_points(
@@ -214,9 +192,10 @@ def train_region_refiner(
     progress: Progress | None = None,
 ) -> RefinerTrainResult:
     """The point-wise refiner: 800 points a view, perceptrons of 128-128-64 units."""
-    return _fit_points(
-        svm, n_instances, seed, config, classes, max_points, members, progress, per_view=800
-    )
+    x, y, n_views = _collect_points(svm, n_instances, seed, config, classes, progress, per_view=800)
+    model = fit_point_ensemble(x, y, members, points_per_member=max_points, seed=seed)
+    acc = float((model.predict(x) == y).mean())  # over all the rendered points
+    return RefinerTrainResult(model, n_views, len(x), acc)
 
 
 def train_region_context(

@@ -9,6 +9,7 @@ from graspaff_perception.refine import (
     fit_point_mlp,
     fit_point_trees,
     trees_from_sklearn,
+    unsure_points,
 )
 
 
@@ -99,6 +100,26 @@ def test_fitted_trees_learn_a_sharp_threshold_and_are_deterministic() -> None:
     grid = np.column_stack([np.linspace(0, 1, 1001), np.full(1001, 0.5), np.full(1001, 0.5)])
     wrong = a.predict(grid) != np.where(grid[:, 0] < 0.333, 1, np.where(grid[:, 0] < 0.667, 2, 3))
     assert wrong.sum() <= 4  # boundaries placed to within two thousandths
+
+
+def test_unsure_points_are_the_refiners_doubts_and_lone_pixels() -> None:
+    from graspaff_perception.refine import context_features
+
+    v, u = np.mgrid[0:7, 0:7]
+    pixels = np.column_stack([v.ravel(), u.ravel()])
+    points = np.column_stack([u.ravel() * 0.002, v.ravel() * 0.002, np.zeros(49)])
+
+    def unsure(region_2: list[int]) -> list[int]:
+        prob = np.tile([1.0, 0.0, 0.0], (49, 1))
+        prob[region_2] = [0.0, 1.0, 0.0]
+        prob[0] = [0.995, 0.005, 0.0]  # a corner the refiner doubts
+        got = unsure_points(prob, context_features(points, pixels, prob), 0.999)
+        return np.flatnonzero(got).tolist()
+
+    assert unsure([24]) == [0, 24]  # the centre pixel, sure of region 2 among region 1
+    assert unsure([24, 25]) == [0, 24, 25]  # two side by side: still under half
+    block = [16, 17, 18, 23, 24, 25, 30, 31, 32]  # 3×3 of region 2: only its corners (4/9)
+    assert unsure(block) == [0, 16, 18, 30, 32]
 
 
 def test_point_features_follow_the_canonical_frame() -> None:

@@ -50,6 +50,7 @@ def test_scene_frames_labels_and_stages(renderer) -> None:
 
 def test_the_context_model_is_trained_on_what_it_sees_at_run_time(renderer) -> None:
     from graspaff_perception.patches import Patches, PatchesConfig
+    from graspaff_perception.refine import context_features, unsure_points
     from graspaff_perception.train_regions import point_dataset
 
     lf = renderer.render("kitchen", "mug", 10_001, np.random.default_rng(1), views=1)[0]
@@ -69,9 +70,14 @@ def test_the_context_model_is_trained_on_what_it_sees_at_run_time(renderer) -> N
     assert (truth > 0).all()
     np.testing.assert_array_equal(every[1], truth)
     # the context model's rows: those of the points the refiner was unsure of
-    unsure = stage.refiner.probabilities(every[0]).max(axis=1) < config.context_below
+    prob = np.empty((n, 3))
+    prob[order] = stage.refiner.probabilities(every[0])  # in the run's order
+    ctx = context_features(info["points"], info["pixels"], prob)
+    unsure = unsure_points(prob, ctx, config.context_below)[order]
     assert 0 < unsure.sum() < n
     np.testing.assert_array_equal(x[:, : stage.refiner.n_features], every[0][unsure])
+    # (float32 layers: a batch of other points moves the last digits)
+    np.testing.assert_allclose(x[:, stage.refiner.n_features :], ctx[order][unsure], atol=1e-6)
     np.testing.assert_array_equal(y, truth[unsure])
     # where the run re-read them, its labels are the context model's (no region was lost)
     labels = stage.context.predict(x)

@@ -94,6 +94,14 @@ def context_features(
     return np.hstack(cols)
 
 
+def save_arrays(path: Path, arrays: dict[str, np.ndarray], meta: dict[str, Any] | None) -> None:
+    """``arrays`` and the JSON ``meta`` as one compressed ``.npz``, written atomically."""
+    arrays = {**arrays, "meta": np.frombuffer(json.dumps(meta or {}).encode(), dtype=np.uint8)}
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)  # type: ignore[arg-type]
+    atomic_write_bytes(path, buf.getvalue())
+
+
 def unsure_points(prob: FloatArray, context: FloatArray, below: float) -> npt.NDArray[np.bool_]:
     """The points the context model re-reads: those whose refiner probability ``prob`` is
     under ``below`` for every region, and those whose 3×3 image window (``context``, the
@@ -202,15 +210,10 @@ class PointEnsemble:
 
     def save(self, path: Path, meta: dict[str, Any] | None = None) -> None:
         """One ``.npz``: member j's arrays under the prefix ``j/``, and the JSON ``meta``."""
-        arrays: dict[str, np.ndarray] = {
-            "n_members": np.array(len(self.members)),
-            "meta": np.frombuffer(json.dumps(meta or {}).encode(), dtype=np.uint8),
-        }
+        arrays: dict[str, np.ndarray] = {"n_members": np.array(len(self.members))}
         for j, m in enumerate(self.members):
             arrays.update(m.arrays(f"{j}/"))
-        buf = io.BytesIO()
-        np.savez_compressed(buf, **arrays)  # type: ignore[arg-type]
-        atomic_write_bytes(path, buf.getvalue())
+        save_arrays(path, arrays, meta)
 
     @classmethod
     def load(cls, path: Path) -> tuple[PointEnsemble, dict[str, Any]]:
@@ -351,19 +354,19 @@ class PointTrees:
         """One ``.npz`` of the arrays (``kind`` "trees") and the JSON ``meta``."""
         arrays: dict[str, np.ndarray] = {
             "kind": np.array("trees"),
-            "meta": np.frombuffer(json.dumps(meta or {}).encode(), dtype=np.uint8),
             "n_inputs": np.array(self.n_inputs),
             "depth": np.array(self.depth),
         }
         for k in TREE_ARRAYS:
             arrays[k] = getattr(self, k)
-        buf = io.BytesIO()
-        np.savez_compressed(buf, **arrays)  # type: ignore[arg-type]
-        atomic_write_bytes(path, buf.getvalue())
+        save_arrays(path, arrays, meta)
 
     @classmethod
     def load(cls, path: Path) -> tuple[PointTrees, dict[str, Any]]:
+        """Saved trees and their ``meta``; a ValueError for a file of another kind."""
         with np.load(path, allow_pickle=False) as f:
+            if "kind" not in f.files or str(f["kind"]) != "trees":
+                raise ValueError(f"{path} holds no trees (a perceptron ensemble?)")
             got = {k: f[k] for k in TREE_ARRAYS}
             meta = json.loads(bytes(f["meta"]).decode() or "{}")
             return (

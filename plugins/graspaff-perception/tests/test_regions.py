@@ -411,6 +411,7 @@ def test_context_model_is_optional_and_an_unusable_one_is_named(tmp_path) -> Non
     PointEnsemble((small,)).save(mlp)
     got = Patches(PatchesConfig(context_model=str(mlp)))(box_scene_frame())
     assert isinstance(got, NoResult) and "unreadable region context model" in got.detail
+    assert "holds no trees" in got.detail
 
 
 def test_the_context_model_reads_only_the_points_the_refiner_was_unsure_of() -> None:

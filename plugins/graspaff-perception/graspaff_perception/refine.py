@@ -310,6 +310,17 @@ class PointTrees:
 
     def __post_init__(self) -> None:
         n_trees, width = self.feature.shape
+        shapes = [getattr(self, k).shape for k in ("threshold", "left", "right", "value")]
+        if any(sh != (n_trees, width) for sh in [*shapes, self.missing_left.shape]):
+            raise ValueError(f"tree arrays differ in shape from feature's {(n_trees, width)}")
+        if self.tree_class.shape != (n_trees,) or self.baseline.shape != self.classes.shape:
+            raise ValueError("tree_class needs one entry a tree, baseline one a class")
+        for name, bound in (("feature", self.n_inputs), ("left", width), ("right", width)):
+            a = getattr(self, name)
+            if a.min() < 0 or a.max() >= bound:
+                raise ValueError(f"tree {name} indices outside 0..{bound - 1}")
+        if self.tree_class.min() < 0 or self.tree_class.max() >= len(self.classes):
+            raise ValueError(f"tree_class outside 0..{len(self.classes) - 1}")
         root = np.arange(n_trees, dtype=np.int32)[:, None] * width
         # flat node indices: children[2k] is node k's right child, children[2k + 1] its left
         children = np.stack([self.right + root, self.left + root], axis=-1).astype(np.int32)
@@ -323,9 +334,11 @@ class PointTrees:
     def n_features(self) -> int:
         return self.n_inputs
 
-    def logits(self, x: FloatArray) -> FloatArray:
-        """The summed leaf values per class, plus the baseline."""
+    def logits(self, x: FloatArray, chunk: int = 8192) -> FloatArray:
+        """The summed leaf values per class, plus the baseline (``chunk`` rows at a time)."""
         x = np.asarray(x, dtype=np.float64)
+        if len(x) > chunk:
+            return np.vstack([self.logits(x[i : i + chunk]) for i in range(0, len(x), chunk)])
         n = len(x)
         node = np.broadcast_to(self._roots, (n, len(self._roots))).copy()
         rows = (np.arange(n, dtype=np.int32) * self.n_inputs)[:, None]

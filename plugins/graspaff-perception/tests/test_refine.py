@@ -1,3 +1,5 @@
+import dataclasses
+
 import numpy as np
 import pytest
 from graspaff_perception.patches import N_POINT_FEATURES, Decomposition, point_features
@@ -86,6 +88,11 @@ def test_numpy_trees_give_scikit_learns_probabilities_and_round_trip(tmp_path) -
     back, meta = PointTrees.load(path)
     assert meta == {"rounds": 15}
     np.testing.assert_array_equal(back.probabilities(test), trees.probabilities(test))
+    np.testing.assert_array_equal(trees.logits(test, chunk=7), trees.logits(test))
+    with pytest.raises(ValueError, match=r"feature indices outside 0\.\.2"):
+        dataclasses.replace(trees, n_inputs=3)
+    with pytest.raises(ValueError, match="differ in shape"):
+        dataclasses.replace(trees, value=trees.value[:, :-1])
 
 
 def test_fitted_trees_learn_a_sharp_threshold_and_are_deterministic() -> None:

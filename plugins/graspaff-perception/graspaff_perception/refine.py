@@ -428,7 +428,7 @@ def fit_point_trees(
 
 def trees_from_sklearn(clf: Any, n_inputs: int) -> PointTrees:
     """A fitted ``HistGradientBoostingClassifier``'s trees as :class:`PointTrees` (numerical
-    features; three or more classes)."""
+    features; two classes or more)."""
     trees = [t.nodes for per_round in clf._predictors for t in per_round]
     width = max(len(t) for t in trees)
     shape = (len(trees), width)
@@ -447,14 +447,16 @@ def trees_from_sklearn(clf: Any, n_inputs: int) -> PointTrees:
         right[t, k[inner]] = nodes["right"][inner]
         missing_left[t, k] = nodes["missing_go_to_left"].astype(bool)
         value[t, k] = np.where(inner, 0.0, nodes["value"])
-    n_classes = len(clf.classes_)
-    per_round = len(clf._predictors[0])
+    baseline = np.asarray(clf._baseline_prediction, np.float64).ravel()
+    tree_class = np.tile(np.arange(len(baseline), dtype=np.int64), len(clf._predictors))
+    if len(clf.classes_) == 2:  # one tree a round, the second class's logit; the first's is 0
+        baseline, tree_class = np.array([0.0, baseline[0]]), tree_class + 1
     depth = max(int(t["depth"].max()) for t in trees)
     return PointTrees(
         classes=np.asarray(clf.classes_, np.int64),
         n_inputs=n_inputs,
-        baseline=np.asarray(clf._baseline_prediction, np.float64).ravel()[:n_classes],
-        tree_class=np.tile(np.arange(per_round, dtype=np.int64), len(clf._predictors)),
+        baseline=baseline,
+        tree_class=tree_class,
         feature=feature,
         threshold=threshold,
         left=left,

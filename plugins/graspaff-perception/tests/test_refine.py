@@ -89,6 +89,9 @@ def test_numpy_trees_give_scikit_learns_probabilities_and_round_trip(tmp_path) -
     assert meta == {"rounds": 15}
     np.testing.assert_array_equal(back.probabilities(test), trees.probabilities(test))
     np.testing.assert_array_equal(trees.logits(test, chunk=7), trees.logits(test))
+    two = HistGradientBoostingClassifier(max_iter=5, random_state=0).fit(x[:400], y[:400])
+    binary = trees_from_sklearn(two, 4)  # one logit a round: the second class's
+    np.testing.assert_allclose(binary.probabilities(test), two.predict_proba(test), atol=1e-12)
     with pytest.raises(ValueError, match=r"feature indices outside 0\.\.2"):
         dataclasses.replace(trees, n_inputs=3)
     with pytest.raises(ValueError, match="differ in shape"):

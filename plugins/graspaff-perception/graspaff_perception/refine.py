@@ -305,6 +305,7 @@ class PointTrees:
     value: FloatArray  # (T, M)
     depth: int
     _children: npt.NDArray[np.int32] = field(init=False, repr=False, compare=False)
+    _feature: npt.NDArray[np.int32] = field(init=False, repr=False, compare=False)
     _roots: npt.NDArray[np.int32] = field(init=False, repr=False, compare=False)
     _onehot: FloatArray = field(init=False, repr=False, compare=False)
 
@@ -327,6 +328,7 @@ class PointTrees:
         onehot = np.zeros((n_trees, len(self.classes)))
         onehot[np.arange(n_trees), self.tree_class] = 1.0
         object.__setattr__(self, "_children", children.ravel())
+        object.__setattr__(self, "_feature", self.feature.ravel().astype(np.int32))
         object.__setattr__(self, "_roots", root.ravel())
         object.__setattr__(self, "_onehot", onehot)
 
@@ -342,8 +344,7 @@ class PointTrees:
         n = len(x)
         node = np.broadcast_to(self._roots, (n, len(self._roots))).copy()
         rows = (np.arange(n, dtype=np.int32) * self.n_inputs)[:, None]
-        feature = self.feature.ravel().astype(np.int32)
-        threshold, xs = self.threshold.ravel(), x.ravel()
+        feature, threshold, xs = self._feature, self.threshold.ravel(), x.ravel()
         missing = self.missing_left.ravel() if np.isnan(xs).any() else None
         for _ in range(self.depth):
             v = xs[rows + feature[node]]

@@ -36,8 +36,9 @@ from graspaff_perception.metrics import PAPER_HAUSDORFF, SHAPE_CONTEXT
 from graspaff_perception.svm import atomic_write_bytes, atomic_write_text
 
 if TYPE_CHECKING:  # the simulator's frames are imported only when a task renders
+    from graspaff_perception.refine import PointEnsemble
     from graspaff_perception.scene_data import LabelledFrame
-    from graspaff_perception.train_regions import RefinerTrainResult
+    from graspaff_perception.train_regions import PointTrainResult
 
 RESULT_FILE = "perception_eval.json"
 CONTEXTS = ("cubic", "cylindrical", "irregular", "spherical")
@@ -96,7 +97,7 @@ class TrainPerceptionConfig:
 
 
 def _point_model_card(
-    got: RefinerTrainResult,
+    got: PointTrainResult[PointEnsemble],
     n_instances: int,
     seed: int,
     members: int,

@@ -18,7 +18,7 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Generic, TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -53,6 +53,8 @@ from graspaff_perception.refine import (
 )
 from graspaff_perception.scene_data import LabelledFrame, SceneRenderer, labelled_frames, plan
 from graspaff_perception.svm import RbfSvm, fit_rbf_svm
+
+PointModel = TypeVar("PointModel", PointEnsemble, PointTrees)
 
 EVAL_INSTANCE_OFFSET = 10_000
 Progress = Callable[[int, int], None]
@@ -139,16 +141,10 @@ def point_dataset(
 
 
 @dataclass
-class RefinerTrainResult:
-    model: PointEnsemble
-    n_views: int
-    n_points: int
-    train_accuracy: float
+class PointTrainResult(Generic[PointModel]):
+    """A fitted point model (the refiner or the context model) and what it was fitted on."""
 
-
-@dataclass
-class ContextTrainResult:
-    model: PointTrees
+    model: PointModel
     n_views: int
     n_points: int
     train_accuracy: float
@@ -190,12 +186,12 @@ def train_region_refiner(
     max_points: int = 600_000,
     members: int = 3,
     progress: Progress | None = None,
-) -> RefinerTrainResult:
+) -> PointTrainResult[PointEnsemble]:
     """The point-wise refiner: 800 points a view, perceptrons of 128-128-64 units."""
     x, y, n_views = _collect_points(svm, n_instances, seed, config, classes, progress, per_view=800)
     model = fit_point_ensemble(x, y, members, points_per_member=max_points, seed=seed)
     acc = float((model.predict(x) == y).mean())  # over all the rendered points
-    return RefinerTrainResult(model, n_views, len(x), acc)
+    return PointTrainResult(model, n_views, len(x), acc)
 
 
 def train_region_context(
@@ -208,7 +204,7 @@ def train_region_context(
     rounds: int = 200,
     max_depth: int = 10,
     progress: Progress | None = None,
-) -> ContextTrainResult:
+) -> PointTrainResult[PointTrees]:
     """The context model on ``refiner``'s probabilities: gradient-boosted trees
     (:func:`fit_point_trees`, ``rounds`` of 31-leaf trees at most ``max_depth`` deep) on the
     points the refiner is unsure of among 2 000 random points of each view.  Its instance seeds
@@ -219,7 +215,7 @@ def train_region_context(
     )
     model = fit_point_trees(x, y, rounds=rounds, max_depth=max_depth, seed=seed)
     acc = float((model.predict(x) == y).mean())
-    return ContextTrainResult(model, n_views, len(x), acc)
+    return PointTrainResult(model, n_views, len(x), acc)
 
 
 @dataclass

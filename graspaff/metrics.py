@@ -8,8 +8,14 @@ Conventions (so that numbers are comparable across runs):
   sets and ``diag(O)`` the diagonal of the axis-aligned bounding box of the object's points.
 * 2-D: each point set becomes its axis-aligned bounding rectangle (filled);
   ``d_h = H(R_P, R_G) / diag(R_O)`` with the exact Hausdorff distance between filled rectangles.
-* A region present in the ground truth but not predicted, or predicted but not present, scores
-  :data:`MISSING` (1.0): the largest value two subsets of the object's box can have.
+* A region is scored when the ground truth shows it by at least ``min_points`` points (5) or
+  when it is predicted.  Its score is the distance between the two point sets whenever both
+  have points, however few: a region the camera sees by a handful of pixels need not be found,
+  but one that is found is compared with those pixels.  A region with points on one side only
+  (present but not predicted, or predicted but not present) scores :data:`MISSING` (1.0), the
+  largest value two subsets of the object's box can have.  (Counting a true region of under
+  ``min_points`` points as absent instead would score finding it 1.0: one pixel more or less
+  in the truth would move a view's score by a third.)
 
 The ground truth of a simulated object is its labelled mesh (``mesh_vertices``, ``mesh_faces``,
 ``face_regions`` in the object frame, ``object_pose`` 4x4): :func:`mesh_region_points` samples a
@@ -65,14 +71,21 @@ def bbox_diagonal(points: FloatArray) -> float:
     return float(np.linalg.norm(points.max(axis=0) - points.min(axis=0)))
 
 
-def normalised_hausdorff(
-    predicted: FloatArray, truth: FloatArray, size: float, *, min_points: int = 5
-) -> float:
+def normalised_hausdorff(predicted: FloatArray, truth: FloatArray, size: float) -> float:
     """``H(predicted, truth) / size`` clipped to :data:`MISSING`; MISSING when either side is
-    empty (truth: fewer than ``min_points``) or the size is not positive."""
-    if len(predicted) == 0 or len(truth) < min_points or size <= 0:
+    empty or the size is not positive."""
+    if len(predicted) == 0 or len(truth) == 0 or size <= 0:
         return MISSING
     return min(hausdorff(predicted, truth) / size, MISSING)
+
+
+def scored_labels(
+    predicted: Mapping[int, FloatArray], truth: Mapping[int, FloatArray], min_points: int
+) -> list[int]:
+    """The region labels a view is scored on: those the truth shows by at least
+    ``min_points`` points, and those predicted."""
+    labels = {r for r, p in truth.items() if len(p) >= min_points}
+    return sorted(labels | {r for r, p in predicted.items() if len(p) > 0})
 
 
 def region_hausdorff(
@@ -82,16 +95,12 @@ def region_hausdorff(
     *,
     min_points: int = 5,
 ) -> dict[int, float]:
-    """Normalised 3-D d_h per region label present in either mapping (with ≥ ``min_points``)."""
+    """Normalised 3-D d_h per :func:`scored_labels` label."""
     size = bbox_diagonal(object_points)
-    labels = {r for r, p in truth.items() if len(p) >= min_points}
-    labels |= {r for r, p in predicted.items() if len(p) > 0}
     empty = np.zeros((0, 3))
     return {
-        r: normalised_hausdorff(
-            predicted.get(r, empty), truth.get(r, empty), size, min_points=min_points
-        )
-        for r in sorted(labels)
+        r: normalised_hausdorff(predicted.get(r, empty), truth.get(r, empty), size)
+        for r in scored_labels(predicted, truth, min_points)
     }
 
 
@@ -118,17 +127,16 @@ def region_rectangle_hausdorff(
     *,
     min_points: int = 5,
 ) -> dict[int, float]:
-    """Normalised 2-D d_h between the regions' bounding rectangles (points given in 2-D)."""
+    """Normalised 2-D d_h between the regions' bounding rectangles (points given in 2-D), per
+    :func:`scored_labels` label."""
     if len(object_points) == 0:
         return {}
     size = float(np.linalg.norm(np.ptp(object_points, axis=0)))
-    labels = {r for r, p in truth.items() if len(p) >= min_points}
-    labels |= {r for r, p in predicted.items() if len(p) > 0}
     out = {}
-    for r in sorted(labels):
+    for r in scored_labels(predicted, truth, min_points):
         p = predicted.get(r, np.zeros((0, 2)))
         g = truth.get(r, np.zeros((0, 2)))
-        if len(p) == 0 or len(g) < min_points or size <= 0:
+        if len(p) == 0 or len(g) == 0 or size <= 0:
             out[r] = MISSING
         else:
             out[r] = min(rectangle_hausdorff(rectangle(p), rectangle(g)) / size, MISSING)

@@ -14,6 +14,7 @@ from graspaff.metrics import (
     normalised_hausdorff,
     rectangle_hausdorff,
     region_hausdorff,
+    region_rectangle_hausdorff,
 )
 
 # a unit square in z = 0 as two triangles facing +z (region 1) and -z (region 2)
@@ -39,6 +40,23 @@ def test_region_hausdorff_scores_missing_regions_one() -> None:
     truth = {1: np.zeros((5, 3)), 2: np.full((5, 3), 1.0)}
     got = region_hausdorff({1: np.zeros((3, 3))}, truth, obj)
     assert got == {1: 0.0, 2: MISSING}
+
+
+def test_a_region_the_truth_shows_by_few_points_is_forgiven_when_missed_and_scored_when_found():
+    obj = np.array([[0.0, 0, 0], [4, 0, 0]])  # bbox diagonal 4
+    few = np.array([[0.0, 0, 0], [1, 0, 0]])  # 2 true points: under min_points (5)
+    truth = {1: np.zeros((5, 3)), 2: few}
+    pred = {1: np.zeros((5, 3))}
+    assert region_hausdorff(pred, truth, obj) == {1: 0.0}  # region 2 missed: not scored
+    found = {**pred, 2: np.array([[0.0, 0, 0], [3, 0, 0]])}  # 2 units from (1, 0, 0)
+    assert region_hausdorff(found, truth, obj) == {1: 0.0, 2: pytest.approx(0.5)}
+    absent = {**pred, 3: np.zeros((5, 3))}  # predicted, no true point at all
+    assert region_hausdorff(absent, truth, obj) == {1: 0.0, 3: MISSING}
+    # the rectangles alike: region 2's true rectangle [0, 1] x [0, 0] against [0, 3] x [0, 0]
+    flat = {r: p[:, :2] for r, p in truth.items()}
+    got = region_rectangle_hausdorff({r: p[:, :2] for r, p in found.items()}, flat, obj[:, :2])
+    assert got == {1: 0.0, 2: pytest.approx(0.5)}
+    assert region_rectangle_hausdorff({1: flat[1]}, flat, obj[:, :2]) == {1: 0.0}
 
 
 def test_rectangle_hausdorff() -> None:

@@ -47,7 +47,8 @@ class OraclePerception:
 
 @dataclass
 class OracleRegionsConfig:
-    min_points: int = 5  # a region needs this many visible points (as for regions=patches)
+    min_points: int = 5  # a region needs this many visible points (what the d_h metric counts
+    # as a visible region; regions=patches reports its own from 3)
 
 
 class OracleRegions:

@@ -109,8 +109,8 @@ class PatchesConfig:
     # object's vertical axis (the viewpoint cannot orient it), not towards the camera
     min_object_points: int = 40
     min_patch_points: int = 6
-    min_region_points: int = 5  # a region is reported from this many points (the d_h metric
-    # counts a ground-truth region from 5 visible points)
+    min_region_points: int = 3  # a region is reported from this many points (its plane needs
+    # 3; the d_h metric scores a region it finds against however few true points there are)
     smooth_k: int = 0  # k-NN majority vote on the labels at full resolution (0: off; the
     # refiner's labels need none, a vote erases thin regions)
     clean_components: bool = True  # a region keeps its largest connected piece; strays join

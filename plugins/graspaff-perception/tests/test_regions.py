@@ -549,13 +549,9 @@ def test_fill_islands_on_no_points_returns_no_labels() -> None:
     assert empty.shape == (0,)
 
 
-def test_a_region_is_reported_from_as_few_points_as_the_metric_counts(monkeypatch) -> None:
-    import inspect
-
-    from graspaff.metrics import region_hausdorff
-
+def test_a_region_is_reported_from_min_region_points(monkeypatch) -> None:
     k = PatchesConfig().min_region_points
-    assert k == inspect.signature(region_hausdorff).parameters["min_points"].default
+    assert k >= 3  # a region's plane needs three points
     config = PatchesConfig(refine=False, clean_components=False, fill_islands=False)
     stage = Patches(config)
 

@@ -83,7 +83,7 @@ class TrainPerceptionConfig:
     # 800 per view)
     refine_members: int = 3  # refiner: perceptrons in its ensemble (seeds 100.., mean output)
     context: bool = True  # train the regions' context model (on the refiner in use)
-    context_instances: int = 20  # instances per class for it (seeds 200..: not the refiner's)
+    context_instances: int = 40  # instances per class for it (seeds 200..: not the refiner's)
     context_rounds: int = 200  # context model: boosting rounds (31-leaf trees, one a region)
     context_depth: int = 10  # context model: the trees' largest depth
     n_episodes: int = 1500  # CNN: scene episodes (one new object instance each)

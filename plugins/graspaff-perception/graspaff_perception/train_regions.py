@@ -197,7 +197,7 @@ def train_region_refiner(
 def train_region_context(
     svm: RbfSvm,
     refiner: PointEnsemble,
-    n_instances: int = 20,
+    n_instances: int = 40,
     seed: int = 200,
     config: PatchesConfig | None = None,
     classes: Sequence[str] | None = None,

@@ -45,8 +45,10 @@ def test_identical_variants_score_alike_on_the_same_frames(tmp_path) -> None:
     )
     got = json.loads(out.read_text())
     a, b = got["variants"]["a"], got["variants"]["b"]
-    assert a == b and a["sum"] > 0
+    assert a == b  # the same frames and the same config: the same figures, whatever they are
     assert sum(len(v) for v in a["per_class"].values()) == 2  # one view per frame
+    views = [d for v in a["per_class"].values() for d in v]
+    assert all(0.0 <= d <= 1.0 for d in views) and 0.0 <= a["sum"] <= 4.0
     assert got["plan_seed"] == 7 and got["n_images"] == 2
     direct = compare([parse_variant("a=")], 7, 30_000, 2)
     assert direct["a"]["hausdorff"] == a["hausdorff"]

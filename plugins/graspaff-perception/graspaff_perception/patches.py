@@ -126,6 +126,8 @@ class PatchesConfig:
     fill_islands: bool = True  # a small piece that other regions ring in the image at its own
     # depth (no background, no depth step around it) takes their label, however sure
     island_ring_px: int = 2  # width of the ring of pixels looked at around a piece
+    island_far_m: float = 0.03  # a blob (a 2 x 2 pixel block or more) this far from its
+    # region's largest piece is an island even at the silhouette (inf: never)
     seed: int = 0
 
 
@@ -817,6 +819,7 @@ class Patches:
                 self.config.component_radius_m,
                 self.config.island_ring_px,
                 self.config.component_max_stray,
+                self.config.island_far_m,
             )
         info["point_labels"] = point_labels
         eye = frame.extrinsics[:3, 3]
@@ -958,6 +961,7 @@ def fill_islands(
     radius: float,
     ring: int = 2,
     max_share: float = 0.05,
+    far_m: float = np.inf,
 ) -> npt.NDArray[np.int64]:
     """Give each island the label most common around it.
 
@@ -966,9 +970,13 @@ def fill_islands(
     is all target pixels, each within ``2.5 * radius`` of the piece in 3-D.  A true small
     piece of a region is seen past an edge (its ring touches the background or the image's
     border) or through a gap (a depth step); a piece that other surfaces surround at its own
-    depth is a mislabel, however sure the labeller was of it.  It takes the label most common
-    in its ring, other than its own.  ``pixels`` are the points' (row, column) in an image of
-    ``shape``."""
+    depth is a mislabel, however sure the labeller was of it.  So is a piece at least two
+    pixels wide both ways and more than ``far_m`` from its region's largest piece, even where
+    its ring touches the background: a blob on another region's
+    surface across the object from its own (a phone's side label on the far corner of its top
+    face), not a face seen edge-on (a line a pixel wide, which such pieces at the silhouette
+    are).  It takes the label most common in its ring's target pixels, other than its own.
+    ``pixels`` are the points' (row, column) in an image of ``shape``."""
     labels = labels.copy()
     if not len(points):
         return labels
@@ -998,9 +1006,16 @@ def fill_islands(
             window = (slice(r0, r1), slice(c0, c1))
             piece = pieces[window] == k
             around = index[window][ndimage.binary_dilation(piece, square) & ~piece]
-            if (around < 0).any():
-                continue  # seen past an edge
             members = index[window][piece]
+            far = (
+                ndimage.binary_erosion(piece, np.ones((2, 2), bool)).any()
+                and cKDTree(points[index[pieces == largest]]).query(points[members])[0].min()
+                > far_m
+            )
+            if far:
+                around = around[around >= 0]
+            if not len(around) or (around < 0).any():
+                continue  # seen past an edge (or nothing of the target around it)
             gap, _ = cKDTree(points[members]).query(points[around])
             if gap.max() > 2.5 * radius:
                 continue  # seen through a gap

@@ -542,6 +542,21 @@ def test_fill_islands_keeps_pieces_seen_past_an_edge_or_through_a_gap() -> None:
     assert (filled[cut] == 3).all()
 
 
+def test_a_small_piece_far_from_its_region_is_an_island_even_at_an_edge() -> None:
+    points, pixels, labels = _grid_object()
+    edge = _block(pixels, range(32, 35), range(18, 21))  # 9 points at the silhouette, 4 cm
+    step = _block(pixels, range(22, 25), range(10, 13))  # from region 3's main piece
+    line = _block(pixels, range(28, 35), range(30, 31))  # a pixel wide: a face seen edge-on
+    labels[edge | step | line] = 3
+    points[step, 2] -= 0.03  # seen through a hole: a depth step keeps it, far or not
+    far = {"radius": 0.003, "far_m": 0.03}
+    filled = fill_islands(points, pixels, labels, (40, 40), **far)
+    assert (filled[edge] == 1).all()
+    assert (filled[~edge] == labels[~edge]).all()  # the step and the line too
+    nearer = fill_islands(points, pixels, labels, (40, 40), radius=0.003, far_m=0.05)
+    assert (nearer == labels).all()
+
+
 def test_fill_islands_on_no_points_returns_no_labels() -> None:
     empty = fill_islands(
         np.zeros((0, 3)), np.zeros((0, 2), np.int64), np.zeros(0, np.int64), (4, 4), 0.003

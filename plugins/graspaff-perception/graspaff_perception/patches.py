@@ -972,11 +972,11 @@ def fill_islands(
     border) or through a gap (a depth step); a piece that other surfaces surround at its own
     depth is a mislabel, however sure the labeller was of it.  So is a piece at least two
     pixels wide both ways and more than ``far_m`` from its region's largest piece, even where
-    its ring touches the background: a blob on another region's
-    surface across the object from its own (a phone's side label on the far corner of its top
-    face), not a face seen edge-on (a line a pixel wide, which such pieces at the silhouette
-    are).  It takes the label most common in its ring's target pixels, other than its own.
-    ``pixels`` are the points' (row, column) in an image of ``shape``."""
+    its ring touches the background: a blob on another region's surface across the object
+    from its own (a phone's side label on the far corner of its top face), not a face seen
+    edge-on (a line a pixel wide, which such pieces at the silhouette are).  It takes the
+    label most common in its ring's target pixels, other than its own.  ``pixels`` are the
+    points' (row, column) in an image of ``shape``."""
     labels = labels.copy()
     if not len(points):
         return labels
@@ -990,12 +990,14 @@ def fill_islands(
     image = np.zeros((h, w), np.int64)
     image[rows, cols] = labels
     square = np.ones((2 * ring + 1,) * 2, bool)
+    block = np.ones((2, 2), bool)
     for r in (1, 2, 3):
         pieces, n = ndimage.label(image == r, structure=np.ones((3, 3), bool))
         if n < 2:
             continue
         sizes = np.bincount(pieces.ravel(), minlength=n + 1)[1:]
         largest = int(np.argmax(sizes)) + 1
+        main: cKDTree | None = None  # the largest piece's points, indexed when first needed
         for k, (box_rows, box_cols) in enumerate(ndimage.find_objects(pieces), start=1):
             if k == largest or sizes[k - 1] > max_share * len(points):
                 continue
@@ -1007,11 +1009,13 @@ def fill_islands(
             piece = pieces[window] == k
             around = index[window][ndimage.binary_dilation(piece, square) & ~piece]
             members = index[window][piece]
-            far = (
-                ndimage.binary_erosion(piece, np.ones((2, 2), bool)).any()
-                and cKDTree(points[index[pieces == largest]]).query(points[members])[0].min()
-                > far_m
-            )
+            # a blob (it holds a 2 x 2 block; a line a pixel wide does not) far from the
+            # largest piece
+            far = bool(np.isfinite(far_m)) and ndimage.binary_erosion(piece, block).any()
+            if far:
+                if main is None:
+                    main = cKDTree(points[index[pieces == largest]])
+                far = main.query(points[members])[0].min() > far_m
             if far:
                 around = around[around >= 0]
             if not len(around) or (around < 0).any():

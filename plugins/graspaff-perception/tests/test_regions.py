@@ -542,10 +542,10 @@ def test_fill_islands_keeps_pieces_seen_past_an_edge_or_through_a_gap() -> None:
     assert (filled[cut] == 3).all()
 
 
-def test_a_small_piece_far_from_its_region_is_an_island_even_at_an_edge() -> None:
-    points, pixels, labels = _grid_object()
-    edge = _block(pixels, range(32, 35), range(18, 21))  # 9 points at the silhouette, 4 cm
-    step = _block(pixels, range(22, 25), range(10, 13))  # from region 3's main piece
+def test_a_blob_far_from_its_region_is_an_island_even_at_an_edge() -> None:
+    points, pixels, labels = _grid_object()  # region 3's main piece: rows 5-12
+    edge = _block(pixels, range(32, 35), range(18, 21))  # a 3 x 3 blob at the silhouette, 4 cm
+    step = _block(pixels, range(22, 25), range(10, 13))  # away
     line = _block(pixels, range(28, 35), range(30, 31))  # a pixel wide: a face seen edge-on
     labels[edge | step | line] = 3
     points[step, 2] -= 0.03  # seen through a hole: a depth step keeps it, far or not

@@ -139,6 +139,35 @@ def _covariance(x: FloatArray) -> FloatArray:
     return c
 
 
+def separating_plane(
+    points: FloatArray, side: BoolArray, scale: float = 0.01, c: float = 100.0, steps: int = 25
+) -> tuple[FloatArray, float]:
+    """The plane that best separates the points with ``side`` true from the others: L2-
+    regularised logistic regression (``0.5·|w|² + c·Σ log-loss``, scikit-learn's objective,
+    with the points in units of ``scale`` metres about their mean) by Newton's method.
+    Returns a unit normal ``n`` and an offset ``d`` with ``points @ n - d`` the signed
+    distance in metres, positive on the ``side`` side.  Both sides need points."""
+    centre = points.mean(axis=0)
+    x = np.column_stack([(points - centre) / scale, np.ones(len(points))])
+    y = side.astype(np.float64)
+    reg = np.diag([1.0 / c, 1.0 / c, 1.0 / c, 0.0])
+    beta = np.zeros(4)
+    for _ in range(steps):
+        p = 1.0 / (1.0 + np.exp(-np.clip(x @ beta, -30.0, 30.0)))
+        grad = x.T @ (p - y) + reg @ beta
+        hess = (x * (p * (1.0 - p))[:, None]).T @ x + reg + 1e-9 * np.eye(4)
+        step = np.linalg.solve(hess, grad)
+        beta -= step
+        if np.abs(step).max() < 1e-8:
+            break
+    w = beta[:3] / scale
+    norm = float(np.linalg.norm(w))
+    if norm == 0.0:
+        return np.array([0.0, 0.0, 1.0]), float(centre[2])
+    normal = w / norm
+    return normal, float(normal @ centre - beta[3] / norm)
+
+
 def ransac_plane(
     points: FloatArray,
     threshold: float,

@@ -59,6 +59,7 @@ from graspaff_perception.geometry import (
     percentile,
     ransac_plane,
     row_norms,
+    separating_plane,
     voxel_downsample,
 )
 from graspaff_perception.refine import (
@@ -128,6 +129,14 @@ class PatchesConfig:
     island_ring_px: int = 2  # width of the ring of pixels looked at around a piece
     island_far_m: float = 0.03  # a blob (a 2 x 2 pixel block or more) this far from its
     # region's largest piece is an island even at the silhouette (inf: never)
+    snap_planes: bool = True  # where a plane separates two regions' points near their
+    # boundary but for a few, those few take the plane's side (a curved boundary: left alone)
+    snap_radius_m: float = 0.004  # two regions meet where their points are this close
+    snap_band_m: float = 0.015  # the plane is fitted to the two regions' points this near
+    # where they meet
+    snap_min_agree: float = 0.95  # the share of those points the plane must put on their side
+    snap_margin_m: float = 0.0005  # points nearer the plane than this keep their label (a
+    # part's face in the cut's plane: a step where a taller part meets a lower one)
     seed: int = 0
 
 
@@ -821,6 +830,15 @@ class Patches:
                 self.config.component_max_stray,
                 self.config.island_far_m,
             )
+        if self.config.snap_planes:
+            point_labels = snap_boundaries(
+                pts,
+                point_labels,
+                self.config.snap_radius_m,
+                self.config.snap_band_m,
+                self.config.snap_min_agree,
+                self.config.snap_margin_m,
+            )
         info["point_labels"] = point_labels
         eye = frame.extrinsics[:3, 3]
         return regions_from_labels(pts, point_labels, eye, self.config.min_region_points), info
@@ -1030,6 +1048,52 @@ def fill_islands(
                 labels[members] = new
                 image[window][piece] = new  # later regions see the island filled
     return labels
+
+
+def snap_boundaries(
+    points: FloatArray,
+    labels: npt.NDArray[np.int64],
+    radius: float,
+    band: float,
+    min_agree: float = 0.95,
+    margin: float = 0.0005,
+    min_boundary: int = 8,
+) -> npt.NDArray[np.int64]:
+    """Put the points near each boundary on the side of the plane that best separates the two
+    regions there.
+
+    An object's parts meet along planar cuts (a box's lid, a ball's bands, a knife's blade
+    and handle), and a labeller's mistakes there are a jagged line or a blob of one region
+    across the cut.  For each pair of regions whose points come within ``radius`` of each
+    other at ``min_boundary`` points or more, the plane that best separates their points
+    within ``band`` of those places (:func:`separating_plane`) is the cut when it puts at
+    least ``min_agree`` of them on their own side; the others, if farther than ``margin``
+    from it, take the label of the side they lie on.  A boundary no plane fits so well (a
+    plate's rings, a handle's joint seen whole) keeps its labels.  The planes are fitted to
+    the labels as they came in, each pair's independently."""
+    out = labels.copy()
+    if len(points) < 2:
+        return out
+    pairs = cKDTree(points).query_pairs(radius, output_type="ndarray")
+    if not len(pairs):
+        return out
+    first, second = labels[pairs[:, 0]], labels[pairs[:, 1]]
+    for a, b in ((1, 2), (1, 3), (2, 3)):
+        meet = ((first == a) & (second == b)) | ((first == b) & (second == a))
+        where = np.unique(pairs[meet])
+        if len(where) < min_boundary:
+            continue
+        both = np.flatnonzero((labels == a) | (labels == b))
+        gap, _ = cKDTree(points[where]).query(points[both], distance_upper_bound=band)
+        near = both[np.isfinite(gap)]
+        side = labels[near] == a
+        normal, offset = separating_plane(points[near], side)
+        distance = points[near] @ normal - offset
+        if np.mean((distance > 0) == side) < min_agree:
+            continue
+        move = np.abs(distance) > margin
+        out[near[move]] = np.where(distance[move] > 0, a, b)
+    return out
 
 
 def downsample(points: FloatArray, max_points: int, seed: int = 0) -> FloatArray:

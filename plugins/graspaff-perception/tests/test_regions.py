@@ -7,6 +7,7 @@ from graspaff_perception.geometry import (
     orient_edge_on_normals,
     pca_plane,
     ransac_plane,
+    separating_plane,
 )
 from graspaff_perception.patches import (
     N_FEATURES,
@@ -23,6 +24,7 @@ from graspaff_perception.patches import (
     footprint_axes,
     patch_features,
     segment_target,
+    snap_boundaries,
     taller_end,
 )
 from graspaff_perception.synthetic import blank_frame, box_scene_frame
@@ -557,6 +559,63 @@ def test_a_blob_far_from_its_region_is_an_island_even_at_an_edge() -> None:
     assert (nearer == labels).all()
 
 
+def test_separating_plane_is_scikit_learns_logistic_regression() -> None:
+    from sklearn.linear_model import LogisticRegression
+
+    rng = np.random.default_rng(3)
+    points = rng.uniform(-0.05, 0.05, (600, 3))
+    side = points @ np.array([0.8, 0.6, 0.0]) > 0.01
+    side[:12] = ~side[:12]  # a few on the wrong side
+    normal, offset = separating_plane(points, side)
+    x = (points - points.mean(axis=0)) / 0.01
+    fit = LogisticRegression(C=100.0, tol=1e-10, max_iter=1000).fit(x, side)
+    w = fit.coef_[0] / 0.01
+    expected = (x @ fit.coef_[0] + fit.intercept_[0]) / np.linalg.norm(fit.coef_[0]) * 0.01
+    np.testing.assert_allclose(normal, w / np.linalg.norm(w), atol=1e-6)
+    np.testing.assert_allclose(points @ normal - offset, expected, atol=1e-7)
+    assert abs(normal @ np.array([0.8, 0.6, 0.0])) > 0.99
+
+
+def _cut_grid() -> tuple[np.ndarray, np.ndarray]:
+    """A flat 6 x 6 cm grid of points 2 mm apart, cut by the plane x = 3.1 cm: region 1 on the
+    near side, region 2 beyond."""
+    xs = np.arange(30) * 0.002
+    x, y = np.meshgrid(xs, xs, indexing="ij")
+    points = np.column_stack([x.ravel(), y.ravel(), np.zeros(x.size)])
+    return points, np.where(points[:, 0] < 0.031, 1, 2)
+
+
+def test_snap_boundaries_straightens_a_planar_cut_and_moves_a_blob_across_it() -> None:
+    points, truth = _cut_grid()
+    labels = truth.copy()
+    x, y = points[:, 0], points[:, 1]
+    jag = np.isclose(x, 0.030) & np.isin(np.round(y / 0.002), [3, 11, 20])
+    jag |= np.isclose(x, 0.032) & np.isin(np.round(y / 0.002), [7, 25])
+    blob = (np.abs(x - 0.025) < 0.0015) & (np.abs(y - 0.030) < 0.0015)  # 2 x 2, 6 mm inside
+    labels[jag] = 3 - labels[jag]
+    labels[blob] = 2
+    # a face in the cut's plane (a taller part's step) keeps its label
+    step = np.column_stack([np.full(5, 0.031), np.full(5, 0.02), np.arange(1, 6) * 0.002])
+    points, labels = np.vstack([points, step]), np.concatenate([labels, np.full(5, 2)])
+    snapped = snap_boundaries(points, labels, radius=0.004, band=0.015)
+    assert (snapped[: len(truth)] == truth).all()
+    assert (snapped[len(truth) :] == 2).all()
+    off = snap_boundaries(points, labels, radius=0.004, band=0.015, min_agree=1.0)
+    assert (off == labels).all()  # a plane that must agree with every point changes none
+
+
+def test_snap_boundaries_leaves_a_curved_boundary_alone() -> None:
+    points, _ = _cut_grid()
+    ring = np.linalg.norm(points[:, :2] - 0.029, axis=1) < 0.02  # a disc inside an annulus
+    labels = np.where(ring, 1, 2)
+    labels[np.argmin(np.abs(np.linalg.norm(points[:, :2] - 0.029, axis=1) - 0.021))] = 1
+    assert (snap_boundaries(points, labels, radius=0.004, band=0.015) == labels).all()
+    one = np.ones(len(points), np.int64)
+    assert (snap_boundaries(points, one, radius=0.004, band=0.015) == one).all()
+    empty = snap_boundaries(np.zeros((0, 3)), np.zeros(0, np.int64), 0.004, 0.015)
+    assert empty.shape == (0,)
+
+
 def test_fill_islands_on_no_points_returns_no_labels() -> None:
     empty = fill_islands(
         np.zeros((0, 3)), np.zeros((0, 2), np.int64), np.zeros(0, np.int64), (4, 4), 0.003
@@ -567,7 +626,9 @@ def test_fill_islands_on_no_points_returns_no_labels() -> None:
 def test_a_region_is_reported_from_min_region_points(monkeypatch) -> None:
     k = PatchesConfig().min_region_points
     assert k >= 3  # a region's plane needs three points
-    config = PatchesConfig(refine=False, clean_components=False, fill_islands=False)
+    config = PatchesConfig(
+        refine=False, clean_components=False, fill_islands=False, snap_planes=False
+    )
     stage = Patches(config)
 
     def label(self, target, eye):  # region 1 but for k points of region 2, k - 1 of region 3

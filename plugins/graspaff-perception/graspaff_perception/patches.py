@@ -26,7 +26,8 @@ Following the paper (Sec. IV-B), on the head camera's cloud:
    islands: small pieces that another region rings in the image at their own depth.
    With ``context=true`` (default) a second ensemble re-labels every point from its refiner
    inputs and the refiner's probabilities around it in the image and in 3-D (auto-context),
-   before those clean-ups.
+   before those clean-ups.  Last (``snap_planes``), the points near each boundary take the
+   side of the plane that best separates its two regions, where a plane fits it.
 5. Points with one label form that :class:`Region`; its dominant plane's normal (outward,
    towards the camera side) and centroid come along for ``extractGraspPose``.
 """

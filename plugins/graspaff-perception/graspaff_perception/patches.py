@@ -1078,10 +1078,9 @@ def snap_boundaries(
     pairs = cKDTree(points).query_pairs(radius, output_type="ndarray")
     if not len(pairs):
         return out
-    first, second = labels[pairs[:, 0]], labels[pairs[:, 1]]
+    pair_labels = np.sort(labels[pairs], axis=1)  # (lower, higher) label of each pair
     for a, b in ((1, 2), (1, 3), (2, 3)):
-        meet = ((first == a) & (second == b)) | ((first == b) & (second == a))
-        where = np.unique(pairs[meet])
+        where = np.unique(pairs[(pair_labels[:, 0] == a) & (pair_labels[:, 1] == b)])
         if len(where) < min_boundary:
             continue
         both = np.flatnonzero((labels == a) | (labels == b))

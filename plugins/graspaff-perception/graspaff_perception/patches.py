@@ -24,10 +24,11 @@ Following the paper (Sec. IV-B), on the head camera's cloud:
    (:mod:`graspaff_perception.refine`), so boundaries may cut patches; small disconnected
    pieces of a region that the refiner was unsure of join the region around them, and so do
    islands: small pieces that another region rings in the image at their own depth.
-   With ``context=true`` (default) a second ensemble re-labels every point from its refiner
-   inputs and the refiner's probabilities around it in the image and in 3-D (auto-context),
-   before those clean-ups.  Last (``snap_planes``), the points near each boundary take the
-   side of the plane that best separates its two regions, where a plane fits it.
+   With ``context=true`` (default) gradient-boosted trees re-label the points the refiner was
+   unsure of from their refiner inputs and the refiner's probabilities around them in the
+   image and in 3-D (auto-context), before those clean-ups.  Last (``snap_planes``), the
+   points near each boundary take the side of the plane that best separates its two
+   regions, where a plane fits it.
 5. Points with one label form that :class:`Region`; its dominant plane's normal (outward,
    towards the camera side) and centroid come along for ``extractGraspPose``.
 """

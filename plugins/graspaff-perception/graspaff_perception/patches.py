@@ -15,6 +15,8 @@ Following the paper (Sec. IV-B), on the head camera's cloud:
    ``δ·|p-q|/mean + (1-δ)·(1-n_p·n_q)/mean``; k-means gives ``k`` seeds, every point joins the
    seed nearest along the graph (multi-source Dijkstra), and each patch larger than
    ``max_patch_m`` is split again the same way (binary, hierarchically) down to ``max_depth``.
+   This is done for ``draws`` differently down-sampled subsets of the points, and every
+   model below averages its probabilities over them.
 3. **Label patches** with a grasp region 1-3 by an RBF SVM on per-patch shape-context features
    (position in the object's canonical frame, normal, spread, local cross-section, object
    extents), trained on the catalogue models' ground-truth face labels rendered in SAPIEN
@@ -36,7 +38,7 @@ Following the paper (Sec. IV-B), on the head camera's cloud:
 from __future__ import annotations
 
 import zipfile
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 from pathlib import Path
 from typing import Any, TypeVar
@@ -103,6 +105,8 @@ class PatchesConfig:
     max_range_m: float = 2.5
     # decomposition
     max_points: int = 1500
+    draws: int = 2  # the labellers' probabilities are averaged over this many down-samplings
+    # of the points (seeds seed, seed + 1, ...), each decomposed and scored on its own
     knn: int = 8
     n_seeds: int = 4
     max_patch_m: float = 0.015
@@ -715,6 +719,8 @@ class Patches:
     """The ``regionsFromCloud`` implementation."""
 
     def __init__(self, config: PatchesConfig) -> None:
+        if config.draws < 1:
+            raise ValueError(f"regions.draws must be at least 1, got {config.draws}")
         self.config = config
         self.svm: RbfSvm | None = None
         self.refiner: PointEnsemble | None = None
@@ -848,40 +854,57 @@ class Patches:
     def label(
         self, target: Target, eye: FloatArray
     ) -> tuple[Decomposition, npt.NDArray[np.int64], FloatArray]:
-        """Decompose the target's points and label every (full-resolution) point: the SVM label
-        of its nearest down-sampled point's patch, or the refiner's from the point's own
-        features and that patch's SVM scores; the points it was unsure of (largest
-        probability under ``context_below``) re-read by the context model when there is one.
-        Also each label's confidence (the last model's probability; 0 for SVM labels)."""
+        """Label every (full-resolution) point of the target: the SVM label of its nearest
+        down-sampled point's patch, or the refiner's from the point's own features and that
+        patch's SVM scores; the points it was unsure of (largest probability under
+        ``context_below``) re-read by the context model when there is one.  Each model's
+        scores are averaged over ``draws`` decompositions of differently down-sampled points
+        (where a draw puts a patch, the object's ends and its frame moves a boundary that
+        the models place from them by a pixel or two).  Also the first draw's decomposition
+        and each label's confidence (the last model's probability; 0 for SVM labels)."""
         assert self.svm is not None
         pts = target.points
+        draws = [self._draw(target, eye, self.config.seed + k) for k in range(self.config.draws)]
+        dec = draws[0][0]
+        if self.refiner is None:
+            votes = np.mean([scores[d.patch[near]] for d, scores, near in draws], axis=0)
+            return dec, self.svm.classes[np.argmax(votes, axis=1)], np.zeros(len(pts))
+        xs = [point_features(d, scores, pts, near) for d, scores, near in draws]
+        prob = np.mean([self.refiner.probabilities(x) for x in xs], axis=0)
+        classes = self.refiner.classes
+        if self.context is None:
+            return dec, classes[np.argmax(prob, axis=1)], prob.max(axis=1)
+        ctx = context_features(pts, target.pixels, prob)
+        mixed = prob.copy()
+        unsure = unsure_points(prob, ctx, self.config.context_below)
+        if unsure.any():
+            mixed[unsure] = np.mean(
+                [self.context.probabilities(np.hstack([x[unsure], ctx[unsure]])) for x in xs],
+                axis=0,
+            )
+        labels = keep_regions(
+            classes[np.argmax(prob, axis=1)],
+            classes[np.argmax(mixed, axis=1)],
+            self.config.min_patch_points,
+        )
+        return dec, labels, mixed[np.arange(len(pts)), np.searchsorted(classes, labels)]
+
+    def _draw(
+        self, target: Target, eye: FloatArray, seed: int
+    ) -> tuple[Decomposition, FloatArray, npt.NDArray[np.int64]]:
+        """One draw: the target's points down-sampled with ``seed`` and decomposed (its
+        k-means seeded alike), the SVM scores of the patches, and the down-sampled point
+        nearest each full-resolution point."""
+        assert self.svm is not None
+        config = replace(self.config, seed=seed)
         dec = decompose(
-            downsample(pts, self.config.max_points, self.config.seed),
+            downsample(target.points, config.max_points, seed),
             eye,
-            self.config,
+            config,
             support_z=target.support_z,
         )
-        scores = self.svm.decision(patch_features(dec))
-        _, near = cKDTree(dec.points).query(pts, k=1)
-        if self.refiner is not None:
-            x = point_features(dec, scores, pts, near)
-            prob = self.refiner.probabilities(x)
-            classes = self.refiner.classes
-            if self.context is None:
-                return dec, classes[np.argmax(prob, axis=1)], prob.max(axis=1)
-            ctx = context_features(pts, target.pixels, prob)
-            mixed = prob.copy()
-            unsure = unsure_points(prob, ctx, self.config.context_below)
-            if unsure.any():
-                mixed[unsure] = self.context.probabilities(np.hstack([x[unsure], ctx[unsure]]))
-            labels = keep_regions(
-                classes[np.argmax(prob, axis=1)],
-                classes[np.argmax(mixed, axis=1)],
-                self.config.min_patch_points,
-            )
-            return dec, labels, mixed[np.arange(len(pts)), np.searchsorted(classes, labels)]
-        labels = self.svm.classes[np.argmax(scores, axis=1)][dec.patch[near]]
-        return dec, labels, np.zeros(len(pts))
+        _, near = cKDTree(dec.points).query(target.points, k=1)
+        return dec, self.svm.decision(patch_features(dec)), near
 
 
 def keep_regions(

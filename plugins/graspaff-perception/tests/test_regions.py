@@ -23,6 +23,7 @@ from graspaff_perception.patches import (
     fill_islands,
     footprint_axes,
     patch_features,
+    point_features,
     segment_target,
     snap_boundaries,
     taller_end,
@@ -418,9 +419,10 @@ def test_context_model_is_optional_and_an_unusable_one_is_named(tmp_path) -> Non
 
 def test_the_context_model_reads_only_the_points_the_refiner_was_unsure_of() -> None:
     frame = box_scene_frame()
-    refiner_only = Patches(PatchesConfig(context=False)).run(frame)[1]["point_labels"]
-    none_unsure = Patches(PatchesConfig(context_below=0.0)).run(frame)[1]["point_labels"]
-    np.testing.assert_array_equal(none_unsure, refiner_only)
+    one = PatchesConfig(draws=1)  # the draws' mean probabilities are less sure
+    refiner_only = Patches(dataclasses.replace(one, context=False)).run(frame)[1]
+    none_unsure = Patches(dataclasses.replace(one, context_below=0.0)).run(frame)[1]
+    np.testing.assert_array_equal(none_unsure["point_labels"], refiner_only["point_labels"])
     impl = Patches(PatchesConfig(context_below=1.01))  # every point re-read
     seen: list[int] = []
     assert impl.context is not None
@@ -432,7 +434,38 @@ def test_the_context_model_reads_only_the_points_the_refiner_was_unsure_of() -> 
 
     object.__setattr__(impl.context, "probabilities", spy)
     info = impl.run(frame)[1]
-    assert seen == [len(info["points"])]
+    assert seen == [len(info["points"])] * impl.config.draws  # once a draw
+
+
+def test_draws_average_the_refiners_probabilities_over_down_samplings() -> None:
+    frame = box_scene_frame()
+    config = PatchesConfig(
+        draws=3,
+        max_points=60,  # the box shows 198 points: each draw keeps other ones
+        context=False,
+        clean_components=False,
+        fill_islands=False,
+        snap_planes=False,
+    )
+    stage = Patches(config)
+    assert stage.refiner is not None
+    target = segment_target(frame, config)
+    assert not isinstance(target, NoResult) and len(target.points) > 2 * config.max_points
+    eye = frame.extrinsics[:3, 3]
+    draws = [stage._draw(target, eye, seed) for seed in (0, 1, 2)]
+    assert not np.array_equal(draws[0][0].points, draws[1][0].points)
+    prob = [
+        stage.refiner.probabilities(point_features(dec, scores, target.points, near))
+        for dec, scores, near in draws
+    ]
+    info = stage.run(frame)[1]
+    mean = (prob[0] + prob[1] + prob[2]) / 3
+    np.testing.assert_array_equal(info["point_labels"], stage.refiner.classes[mean.argmax(1)])
+    np.testing.assert_array_equal(info["decomposition"].points, draws[0][0].points)
+    one = Patches(dataclasses.replace(config, draws=1)).run(frame)[1]["point_labels"]
+    np.testing.assert_array_equal(one, stage.refiner.classes[prob[0].argmax(1)])
+    with pytest.raises(ValueError, match=r"regions\.draws must be at least 1, got 0"):
+        Patches(dataclasses.replace(config, draws=0))
 
 
 def test_keep_regions_lets_the_context_move_a_boundary_but_not_remove_a_region() -> None:

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from graspaff.registry import ConfigError
 from graspaff.types import CameraFrame, FloatArray, GripperPose, NoResult, Region
 from graspaff_perception.frames import finite_cloud, grid_cloud
 from graspaff_perception.geometry import (
@@ -97,9 +98,11 @@ class _Scene:
 class DominantPlane:
     def __init__(self, config: DominantPlaneConfig) -> None:
         if config.method not in ("pca", "ransac"):
-            raise ValueError(f"dominant_plane: method must be pca or ransac, not {config.method!r}")
+            raise ConfigError(
+                f"dominant_plane: method must be pca or ransac, not {config.method!r}"
+            )
         if config.support not in ("ransac", "object"):
-            raise ValueError(
+            raise ConfigError(
                 f"dominant_plane: support must be ransac or object, not {config.support!r}"
             )
         self.config = config

@@ -50,6 +50,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 
+from graspaff.registry import ConfigError
 from graspaff.types import CameraFrame, FloatArray, NoResult, Region, Regions
 from graspaff_perception.frames import check_frame, finite_cloud, grid_cloud
 from graspaff_perception.geometry import (
@@ -720,7 +721,7 @@ class Patches:
 
     def __init__(self, config: PatchesConfig) -> None:
         if config.draws < 1:
-            raise ValueError(f"regions.draws must be at least 1, got {config.draws}")
+            raise ConfigError(f"regions.draws must be at least 1, got {config.draws}")
         self.config = config
         self.svm: RbfSvm | None = None
         self.refiner: PointEnsemble | None = None

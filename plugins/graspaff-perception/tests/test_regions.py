@@ -30,6 +30,7 @@ from graspaff_perception.patches import (
 )
 from graspaff_perception.synthetic import blank_frame, box_scene_frame
 
+from graspaff.registry import ConfigError
 from graspaff.types import NoResult, Regions
 
 
@@ -464,7 +465,7 @@ def test_draws_average_the_refiners_probabilities_over_down_samplings() -> None:
     np.testing.assert_array_equal(info["decomposition"].points, draws[0][0].points)
     one = Patches(dataclasses.replace(config, draws=1)).run(frame)[1]["point_labels"]
     np.testing.assert_array_equal(one, stage.refiner.classes[prob[0].argmax(1)])
-    with pytest.raises(ValueError, match=r"regions\.draws must be at least 1, got 0"):
+    with pytest.raises(ConfigError, match=r"regions\.draws must be at least 1, got 0"):
         Patches(dataclasses.replace(config, draws=0))
 
 

@@ -40,6 +40,10 @@ class Plane:
         """Signed distance of every point to the plane (positive on the normal's side)."""
         return points @ self.normal - self.offset
 
+    def flipped(self) -> Plane:
+        """The same plane with the opposite normal."""
+        return Plane(-self.normal, -self.offset, self.centroid, self.axes, self.eigenvalues)
+
 
 def percentile(values: FloatArray, q: float | Sequence[float] | FloatArray) -> Any:
     """``np.percentile(values, q)`` (its default, linear method) of a 1-D array: the same
@@ -209,19 +213,28 @@ def ransac_plane(
     plane = pca_plane(np.compress(inliers, points, axis=0))
     inliers = np.abs(plane.distance(points)) < threshold
     if up is not None and plane.normal @ up < 0:  # orient support normals upwards
-        plane = Plane(-plane.normal, -plane.offset, plane.centroid, plane.axes, plane.eigenvalues)
+        plane = plane.flipped()
     return plane, inliers
 
 
 def voxel_downsample(points: FloatArray, voxel: float) -> IntArray:
     """Indices of one point per occupied voxel of side ``voxel`` (the first met)."""
+    return voxel_groups(points, voxel)[0]
+
+
+def voxel_groups(points: FloatArray, voxel: float) -> tuple[IntArray, IntArray]:
+    """:func:`voxel_downsample`'s indices, in increasing order, and every point's voxel: the
+    position in those indices of its voxel's first point."""
     if len(points) == 0 or voxel <= 0:
-        return np.arange(len(points))
+        return np.arange(len(points)), np.arange(len(points))
     keys = np.floor((points - points.min(axis=0)) / voxel).astype(np.int64)
     dims = keys.max(axis=0) + 1
     flat = (keys[:, 0] * dims[1] + keys[:, 1]) * dims[2] + keys[:, 2]  # one int per voxel
-    _, first = np.unique(flat, return_index=True)
-    return np.sort(first)
+    _, first, inverse = np.unique(flat, return_index=True, return_inverse=True)
+    order = np.argsort(first)
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    return first[order], rank[inverse.ravel()]
 
 
 def euclidean_clusters(points: FloatArray, radius: float, min_size: int = 1) -> list[IntArray]:

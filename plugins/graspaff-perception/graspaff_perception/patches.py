@@ -4,11 +4,14 @@ Following the paper (Sec. IV-B), on the head camera's cloud:
 
 1. **Segment the target.**  With ``use_sim_mask`` the simulator's segmentation mask of the
    target gives its pixels.  Otherwise, on every ``coarse_stride``-th pixel, the support plane
-   is found by RANSAC (normal within ``max_support_tilt_deg`` of up) and removed with
-   everything below it, the rest is voxel-down-sampled and split into Euclidean clusters, and
-   the target is the cluster of object size nearest the camera's optical axis (the head looks
-   at the target); its full-resolution points are those in the cluster's image box, above
-   the support and near the cluster.  The support's height under the target (the canonical
+   is found by RANSAC (normal within ``max_support_tilt_deg`` of up), refitted clear of the
+   objects' bottoms and removed with everything below ``object_lift_m``; the rest is
+   voxel-down-sampled and split into Euclidean clusters, clusters near in 3-D and touching in
+   the image are joined into objects (parts seen across a depth step), and the target is the
+   object nearest the camera's optical axis (the head looks at the target).  Its
+   full-resolution points are those of its image box above ``fine_lift_m`` whose clusters
+   reach its points, with the in-between pixels of the depth steps at its silhouette (which
+   the simulator's mask gives it).  The support's height under the target (the canonical
    frame's origin) comes from that plane, or with the mask from the pixels around it.
 2. **Decompose into patches** (Katz & Tal 2003 style, on the point graph): a k-nearest-
    neighbour graph whose edge length mixes geodesic and angular distance
@@ -66,6 +69,7 @@ from graspaff_perception.geometry import (
     row_norms,
     separating_plane,
     voxel_downsample,
+    voxel_groups,
 )
 from graspaff_perception.refine import (
     PointEnsemble,
@@ -96,12 +100,21 @@ class PatchesConfig:
     context_model: str = ""  # its file (.npz); empty: the shipped models/regions_context.npz
     context_below: float = 0.999  # "unsure": the refiner's largest probability is under this
     # segmentation without the mask
-    support_threshold_m: float = 0.006
+    support_threshold_m: float = 0.006  # RANSAC inlier band of the support plane
+    support_refit_m: float = 0.0015  # the plane refitted to the points this near it (the
+    # band's object bottoms tilt a fit to the whole band)
     max_support_tilt_deg: float = 20.0
+    object_lift_m: float = 0.002  # clusters: the points this far above the support
     cluster_radius_m: float = 0.016
     cluster_voxel_m: float = 0.004
+    min_cluster_points: int = 30  # smaller clusters (voxel points) are specks, not objects
+    group_gap_m: float = 0.04  # clusters this near in 3-D and touching in the image are one
+    # object's parts seen across a depth step (an arm in front of a body, a brush's bristles)
     coarse_stride: int = 2  # plane and clusters on every n-th pixel (row and column)
-    fine_lift_m: float = 0.002  # full-resolution target points: this far above the support
+    fine_lift_m: float = 0.0001  # full-resolution target points: this far above the support
+    # (both lifts are raised to four times the support's measured roughness where it is more)
+    mixed_step_m: float = 0.01  # pixels of in-between depth (this far from their nearest and
+    # farthest neighbours') touching the object join it, as the mask gives them (0: off)
     max_object_m: float = 0.45
     max_range_m: float = 2.5
     # decomposition
@@ -231,35 +244,22 @@ def segment_target(frame: CameraFrame, config: PatchesConfig) -> Target | NoResu
     eye = frame.extrinsics[:3, 3]
     near = row_norms(pts - eye) < config.max_range_m
     pts, pix = np.compress(near, pts, axis=0), np.compress(near, pix, axis=0)
-    rng = np.random.default_rng(config.seed)
-    found = ransac_plane(
-        pts,
-        config.support_threshold_m,
-        rng,
-        iterations=300,
-        up=UP,
-        max_tilt_deg=config.max_support_tilt_deg,
-    )
+    found = support_plane(pts, config)
     if found is None:
         return NoResult(STAGE, "no support plane", "RANSAC found no horizontal plane")
-    plane, _ = found
-    lift = 1.5 * config.support_threshold_m
-    above = plane.distance(pts) > lift
+    plane, roughness = found
+    above = plane.distance(pts) > max(config.object_lift_m, 4 * roughness)
     pts, pix = np.compress(above, pts, axis=0), np.compress(above, pix, axis=0)
     if len(pts) < config.min_object_points / step**2:
         return NoResult(STAGE, "no object found", "nothing above the support plane")
     keep = voxel_downsample(pts, config.cluster_voxel_m)
-    clusters = euclidean_clusters(
-        np.take(pts, keep, axis=0),
-        config.cluster_radius_m,
-        max(3, config.min_object_points // (4 * step**2)),
-    )
+    pts, pix = np.take(pts, keep, axis=0), np.take(pix, keep, axis=0)
+    clusters = euclidean_clusters(pts, config.cluster_radius_m, config.min_cluster_points)
+    clusters = [c for c in clusters if _diagonal(pts[c]) <= config.max_object_m]  # furniture
     axis = frame.extrinsics[:3, 2]
     best, best_d = None, np.inf
-    for c in clusters:
-        cp = np.take(pts, keep[c], axis=0)
-        if np.linalg.norm(np.ptp(cp, axis=0)) > config.max_object_m:
-            continue  # furniture, walls
+    for c in object_groups(pts, pix, clusters, config.group_gap_m, 1.5 * step, config):
+        cp = np.take(pts, c, axis=0)
         # the object must touch the support (resting on it)
         if plane.distance(cp).min() > 0.03:
             continue
@@ -268,26 +268,151 @@ def segment_target(frame: CameraFrame, config: PatchesConfig) -> Target | NoResu
         if d < best_d:
             best, best_d = c, d
     if best is None:
-        return NoResult(STAGE, "no object found", f"{len(clusters)} clusters, none object-sized")
-    # every full-resolution point in the cluster's image box, above the support and near the
-    # cluster's points
-    target = pts[keep[best]]
-    (v0, u0), (v1, u1) = pix[keep[best]].min(axis=0), pix[keep[best]].max(axis=0)
+        return NoResult(
+            STAGE, "no object found", f"{len(clusters)} object-sized clusters, none on the support"
+        )
+    # the full-resolution points of the object's image box above the support
+    target = pts[best]
+    (v0, u0), (v1, u1) = pix[best].min(axis=0), pix[best].max(axis=0)
     pad = 2 * step
     box = (
         range(height)[max(0, v0 - pad) : v1 + pad + 1],
         range(width)[max(0, u0 - pad) : u1 + pad + 1],
     )
     pts, pix = grid_cloud(frame, *box)
-    near = plane.distance(pts) > config.fine_lift_m
+    above = plane.distance(pts) > max(config.fine_lift_m, 4 * roughness)
+    pts, pix = np.compress(above, pts, axis=0), np.compress(above, pix, axis=0)
+    # in the pieces (Euclidean clusters of their voxels) that reach the object's points: a
+    # chain of pixels between the coarse grid's may reach further than those points
+    first, voxel = voxel_groups(pts, config.cluster_voxel_m)
     reach = max(config.cluster_voxel_m * 1.5, config.cluster_radius_m)
-    dist, _ = cKDTree(target).query(np.compress(near, pts, axis=0), k=1, distance_upper_bound=reach)
-    near[near] = np.isfinite(dist)
+    piece = np.zeros(len(first), np.int64)
+    for k, c in enumerate(euclidean_clusters(np.take(pts, first, axis=0), reach)):
+        piece[c] = k
+    dist, _ = cKDTree(target).query(np.take(pts, first, axis=0), distance_upper_bound=reach)
+    near = np.isin(piece[voxel], np.unique(piece[np.isfinite(dist)]))
     if near.sum() < config.min_object_points:
         return NoResult(STAGE, "no object found", f"target cluster has {int(near.sum())} points")
+    if config.mixed_step_m > 0:
+        rows, cols = box
+        depth = np.asarray(frame.depth)[rows.start : rows.stop, cols.start : cols.stop]
+        origin = np.array([rows.start, cols.start])
+        near = join_mixed_pixels(depth, pix - origin, near, config.mixed_step_m)
     pts, pix = np.compress(near, pts, axis=0), np.compress(near, pix, axis=0)
     support = min(plane_height(plane, pts[:, :2].mean(axis=0)), float(pts[:, 2].min()))
     return Target(pts, pix, support)
+
+
+def support_plane(points: FloatArray, config: PatchesConfig) -> tuple[Plane, float] | None:
+    """The support plane under the scene's ``points`` and its roughness: a horizontal RANSAC
+    plane, refitted (PCA) twice to the points within ``support_refit_m`` of it, and the
+    robust spread of those points (1.4826 × their median absolute residual).  The RANSAC
+    band's own fit is tilted by the bottoms of the objects on the support."""
+    found = ransac_plane(
+        points,
+        config.support_threshold_m,
+        np.random.default_rng(config.seed),
+        iterations=300,
+        up=UP,
+        max_tilt_deg=config.max_support_tilt_deg,
+    )
+    if found is None:
+        return None
+    plane, _ = found
+    for _ in range(2):
+        band = np.abs(plane.distance(points)) < config.support_refit_m
+        if band.sum() < 3:
+            break
+        fit = pca_plane(np.compress(band, points, axis=0))
+        plane = fit if fit.normal @ UP > 0 else fit.flipped()
+    residual = np.abs(plane.distance(points))
+    return plane, 1.4826 * float(np.median(residual[residual < config.support_refit_m]))
+
+
+def mixed_pixels(depth: FloatArray, step_m: float) -> BoolArray:
+    """The in-between pixels of depth steps: those whose depth is more than ``step_m`` beyond
+    the nearest and short of the farthest of their eight neighbours' (invalid depths, zero or
+    not finite, are nobody's neighbours)."""
+    d = np.where(np.isfinite(depth) & (depth > 0), depth, np.nan)
+    pad = np.pad(d, 1, constant_values=np.nan)
+    h, w = d.shape
+    lo, hi = np.full(d.shape, np.inf), np.full(d.shape, -np.inf)
+    for dv in range(3):
+        for du in range(3):
+            if dv != 1 or du != 1:
+                lo = np.fmin(lo, pad[dv : dv + h, du : du + w])
+                hi = np.fmax(hi, pad[dv : dv + h, du : du + w])
+    with np.errstate(invalid="ignore"):
+        return (d - lo > step_m) & (hi - d > step_m)
+
+
+def join_mixed_pixels(
+    depth: FloatArray, pixels: npt.NDArray[np.int64], chosen: BoolArray, step_m: float
+) -> BoolArray:
+    """``chosen`` (over the points at ``pixels`` of the ``depth`` window) with the chains of
+    :func:`mixed_pixels` among those points that touch it.  A rendered depth step carries a
+    pixel or two of in-between depth, far from both surfaces in 3-D and so in no cluster; the
+    simulator's mask gives them to the nearer object (3 366 of the 3 381 such pixels within
+    two pixels of the targets of eval seed 0's 90 views), and so does this."""
+    v, u = pixels[:, 0], pixels[:, 1]
+    seed = np.zeros(depth.shape, bool)
+    seed[v[chosen], u[chosen]] = True
+    allowed = np.zeros(depth.shape, bool)
+    allowed[v, u] = True
+    allowed &= mixed_pixels(depth, step_m)
+    grown = ndimage.binary_propagation(seed, structure=np.ones((3, 3), bool), mask=seed | allowed)
+    return grown[v, u]
+
+
+def _diagonal(points: FloatArray) -> float:
+    return float(np.linalg.norm(np.ptp(points, axis=0)))
+
+
+def object_groups(
+    points: FloatArray,
+    pixels: npt.NDArray[np.int64],
+    clusters: list[IntArray],
+    gap: float,
+    pixel_gap: float,
+    config: PatchesConfig,
+) -> list[IntArray]:
+    """The clusters joined into objects: two clusters are one object when some of their points
+    are within ``gap`` metres in 3-D and ``pixel_gap`` pixels in the image (parts of one
+    object seen across a depth step, or split by a thin part below the lift).  A group wider
+    than ``max_object_m`` is given cluster by cluster instead."""
+    n = len(clusters)
+    parent = list(range(n))
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    lo = [points[c].min(axis=0) for c in clusters]
+    hi = [points[c].max(axis=0) for c in clusters]
+    trees = [(cKDTree(points[c]), cKDTree(pixels[c])) for c in clusters]
+    for i in range(n):
+        for j in range(i + 1, n):
+            if np.any(lo[i] - gap > hi[j]) or np.any(lo[j] - gap > hi[i]):
+                continue  # boxes apart
+            near, _ = trees[i][0].query(points[clusters[j]], distance_upper_bound=gap)
+            if not np.isfinite(near).any():
+                continue
+            touch, _ = trees[i][1].query(pixels[clusters[j]], distance_upper_bound=pixel_gap)
+            if np.isfinite(touch).any():
+                parent[root(i)] = root(j)
+    members: dict[int, list[IntArray]] = {}
+    for i in range(n):
+        members.setdefault(root(i), []).append(clusters[i])
+    groups = []
+    for parts in members.values():
+        joined = np.concatenate(parts)
+        if len(parts) > 1 and _diagonal(points[joined]) > config.max_object_m:
+            groups.extend(parts)
+        else:
+            groups.append(joined)
+    return groups
 
 
 # -- decomposition --------------------------------------------------------------------------

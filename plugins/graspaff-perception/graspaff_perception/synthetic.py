@@ -3,7 +3,10 @@ simulator needed."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 from graspaff.types import CameraFrame
 
@@ -37,31 +40,45 @@ def box_scene_frame(
 ) -> CameraFrame:
     """A ray-cast depth image of a box resting on a table (plane z=0) at the origin, or
     floating ``lift`` above it (as a ball's lowest visible point is above the table)."""
+    half = np.array(size) / 2
+    lo, hi = np.array([-half[0], -half[1], lift]), np.array([half[0], half[1], lift + size[2]])
+    return boxes_scene_frame([(lo, hi, 7)], h, w)
+
+
+def boxes_scene_frame(
+    boxes: Sequence[tuple[ArrayLike, ArrayLike, int]],
+    h: int = 120,
+    w: int = 160,
+    focal: float = 140.0,
+) -> CameraFrame:
+    """A ray-cast depth image of axis-aligned boxes ``(lo, hi, segmentation id)`` over a
+    table (plane z=0, id 1), seen from the head camera's side; the target is id 7."""
     eye = np.array([-0.5, 0.05, 0.45])
     ext = look_at_extrinsics(eye, np.array([0.0, 0.0, 0.04]))
-    k = np.array([[140.0, 0, w / 2], [0, 140.0, h / 2], [0, 0, 1]])
+    k = np.array([[focal, 0, w / 2], [0, focal, h / 2], [0, 0, 1]])
     v, u = np.mgrid[0:h, 0:w]
     rays_cam = np.stack(
         [(u - k[0, 2]) / k[0, 0], (v - k[1, 2]) / k[1, 1], np.ones_like(u, float)], -1
     )
     rays = rays_cam @ ext[:3, :3].T
-    half = np.array(size) / 2
-    lo, hi = np.array([-half[0], -half[1], lift]), np.array([half[0], half[1], lift + size[2]])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t0 = (lo - eye) / rays
-        t1 = (hi - eye) / rays
-    tmin = np.nanmax(np.minimum(t0, t1), axis=-1)
-    tmax = np.nanmin(np.maximum(t0, t1), axis=-1)
-    hit_box = (tmax >= tmin) & (tmin > 0)
     t_table = -eye[2] / rays[..., 2]
     on_table = (
         (t_table > 0)
         & (np.abs(eye[0] + t_table * rays[..., 0]) < 0.4)
         & (np.abs(eye[1] + t_table * rays[..., 1]) < 0.4)
     )
-    t = np.where(hit_box, tmin, np.where(on_table, t_table, 0.0))
-    depth = t * rays_cam[..., 2]  # z along the optical axis
-    seg = np.where(hit_box, 7, np.where(on_table, 1, 0)).astype(np.int32)
+    t = np.where(on_table, t_table, np.inf)
+    seg = np.where(on_table, 1, 0).astype(np.int32)
+    for lo, hi, ident in boxes:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t0 = (np.asarray(lo) - eye) / rays
+            t1 = (np.asarray(hi) - eye) / rays
+        tmin = np.nanmax(np.minimum(t0, t1), axis=-1)
+        tmax = np.nanmin(np.maximum(t0, t1), axis=-1)
+        hit = (tmax >= tmin) & (tmin > 0) & (tmin < t)
+        t = np.where(hit, tmin, t)
+        seg = np.where(hit, ident, seg)
+    depth = np.where(np.isfinite(t), t, 0.0) * rays_cam[..., 2]  # z along the optical axis
     rgb = np.full((h, w, 3), 128, np.uint8)
     return CameraFrame(
         rgb=rgb, depth=depth, segmentation=seg, intrinsics=k, extrinsics=ext, target_id=7

@@ -22,13 +22,17 @@ from graspaff_perception.patches import (
     decompose,
     fill_islands,
     footprint_axes,
+    join_mixed_pixels,
+    mixed_pixels,
+    object_groups,
     patch_features,
     point_features,
     segment_target,
     snap_boundaries,
+    support_plane,
     taller_end,
 )
-from graspaff_perception.synthetic import blank_frame, box_scene_frame
+from graspaff_perception.synthetic import blank_frame, box_scene_frame, boxes_scene_frame
 
 from graspaff.registry import ConfigError
 from graspaff.types import NoResult, Regions
@@ -77,6 +81,116 @@ def test_segmentation_of_a_box_on_a_table(use_mask: bool) -> None:
     assert in_mask.mean() > 0.97
     assert len(got.points) > 0.9 * (frame.segmentation == 7).sum()
     assert got.support_z == pytest.approx(0.0, abs=0.002)
+
+
+def test_the_support_plane_is_refitted_clear_of_the_objects_bottoms() -> None:
+    """A table with 0.5 mm of depth noise and, on one side, the bottom 6 mm of objects (in the
+    RANSAC band): the refit leaves them out, and the roughness is the table's noise."""
+    rng = np.random.default_rng(3)
+    table = np.column_stack(
+        [rng.uniform(-0.4, 0.4, 4000), rng.uniform(-0.4, 0.4, 4000), rng.normal(0, 5e-4, 4000)]
+    )
+    bottoms = np.column_stack(
+        [rng.uniform(0.2, 0.4, 1500), rng.uniform(-0.4, 0.4, 1500), rng.uniform(0, 0.006, 1500)]
+    )
+    found = support_plane(np.vstack([table, bottoms]), PatchesConfig())
+    assert found is not None
+    plane, roughness = found
+    tilt = np.degrees(np.arccos(plane.normal[2]))
+    assert tilt < 0.05 and abs(plane.offset) < 2e-4
+    assert roughness == pytest.approx(5e-4, rel=0.2)
+    # the fit to the RANSAC band (every point here) is tilted by the bottoms
+    assert np.degrees(np.arccos(pca_plane(np.vstack([table, bottoms])).normal[2])) > 3 * tilt
+
+
+def test_segmentation_keeps_a_flat_object_whole() -> None:
+    """A 16 x 3 cm plate 5 mm tall (a knife's or a spatula's blade): without the mask, all its
+    points above a tenth of a millimetre, not only those above a centimetre's lift."""
+    frame = boxes_scene_frame([((-0.08, -0.015, 0), (0.08, 0.015, 0.005), 7)], 240, 320, 280)
+    got = segment_target(frame, PatchesConfig(use_sim_mask=False))
+    assert not isinstance(got, NoResult), got
+    assert (frame.segmentation[got.pixels[:, 0], got.pixels[:, 1]] == 7).all()
+    assert len(got.pixels) > 0.98 * (frame.segmentation == 7).sum()
+
+
+def test_parts_seen_across_a_depth_step_are_one_object() -> None:
+    """The target's low front part and its tall back part 3 cm behind it (two clusters, one
+    occluding the other in the image) are one object; a box 10 cm to the side is not."""
+    frame = boxes_scene_frame(
+        [
+            ((-0.10, -0.04, 0), (-0.06, 0.04, 0.03), 7),
+            ((-0.03, -0.04, 0), (0.01, 0.04, 0.10), 7),
+            ((-0.05, 0.14, 0), (0.0, 0.19, 0.06), 8),
+        ],
+        240,
+        320,
+        280,
+    )
+    got = segment_target(frame, PatchesConfig(use_sim_mask=False))
+    assert not isinstance(got, NoResult), got
+    assert (frame.segmentation[got.pixels[:, 0], got.pixels[:, 1]] == 7).all()
+    assert len(got.pixels) > 0.98 * (frame.segmentation == 7).sum()
+    apart = segment_target(frame, PatchesConfig(use_sim_mask=False, group_gap_m=0.02))
+    assert not isinstance(apart, NoResult)
+    assert len(apart.pixels) < 0.8 * (frame.segmentation == 7).sum()
+
+
+def test_mixed_pixels_are_the_in_between_depths_of_a_step() -> None:
+    depth = np.full((6, 8), 1.0)
+    depth[:, 4:] = 2.0  # a step between columns 3 and 4
+    depth[2:5, 4] = 1.5  # in-between pixels on the far side
+    depth[0, 0] = 0.0  # invalid: nobody's neighbour
+    got = mixed_pixels(depth, 0.01)
+    assert got[2:5, 4].all() and got.sum() == 3
+    assert not mixed_pixels(depth, 0.6).any()
+
+
+def test_a_silhouettes_in_between_pixels_join_the_object() -> None:
+    """A row of in-between depths along the box's top edge (the table 15 cm behind it), given
+    to the box by the mask as the simulator's are: without the mask they join the box when
+    ``mixed_step_m`` is on, and are in no cluster when it is off."""
+    frame = box_scene_frame()
+    seg = frame.segmentation.copy()
+    depth = frame.depth.copy()
+    v, u = np.nonzero((seg == 7) & (np.roll(seg, 1, axis=0) == 1))  # the box's top edge
+    assert len(v) >= 8 and (depth[v - 2, u] - depth[v, u] > 0.1).all()
+    depth[v - 1, u] = (depth[v, u] + depth[v - 2, u]) / 2
+    seg[v - 1, u] = 7
+    mixed = dataclasses.replace(frame, depth=depth, segmentation=seg)
+    row = {(int(a) - 1, int(b)) for a, b in zip(v, u, strict=True)}
+    got = segment_target(mixed, PatchesConfig(use_sim_mask=False))
+    assert not isinstance(got, NoResult), got
+    assert row <= {(int(a), int(b)) for a, b in got.pixels}
+    assert (seg[got.pixels[:, 0], got.pixels[:, 1]] == 7).all()
+    off = segment_target(mixed, PatchesConfig(use_sim_mask=False, mixed_step_m=0.0))
+    assert not isinstance(off, NoResult)
+    assert not row & {(int(a), int(b)) for a, b in off.pixels}
+    # the join itself: only pixels that touch the chosen ones, through other mixed pixels
+    window = np.full((3, 5), 1.0)
+    window[:, 3:] = 2.0
+    window[:, 2] = 1.5
+    pixels = np.argwhere(np.ones((3, 5), bool))
+    chosen = pixels[:, 1] < 2
+    joined = join_mixed_pixels(window, pixels, chosen, 0.01)
+    np.testing.assert_array_equal(joined, pixels[:, 1] < 3)
+    far = pixels[:, 1] > 3  # the far side: the mixed column is not reached through them
+    np.testing.assert_array_equal(join_mixed_pixels(window, pixels, far, 0.01), far)
+
+
+def test_object_groups_join_near_touching_clusters_and_split_what_is_too_wide() -> None:
+    line = np.linspace(0, 0.1, 11)
+    piece = lambda x0, y_px: (  # noqa: E731
+        np.column_stack([x0 + line, np.zeros(11), np.zeros(11)]),
+        np.column_stack([np.full(11, y_px), np.arange(11)]),
+    )
+    parts = [piece(0.0, 0), piece(0.13, 1), piece(0.5, 2)]  # 3 cm gap, touching; then far
+    points = np.vstack([p for p, _ in parts])
+    pixels = np.vstack([q for _, q in parts])
+    clusters = [np.arange(11), np.arange(11, 22), np.arange(22, 33)]
+    groups = object_groups(points, pixels, clusters, 0.04, 3.0, PatchesConfig())
+    assert sorted(len(g) for g in groups) == [11, 22]
+    narrow = object_groups(points, pixels, clusters, 0.04, 3.0, PatchesConfig(max_object_m=0.2))
+    assert sorted(len(g) for g in narrow) == [11, 11, 11]  # joined, 23 cm wide: kept apart
 
 
 @pytest.mark.parametrize("use_mask", [True, False])

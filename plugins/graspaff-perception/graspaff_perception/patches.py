@@ -195,6 +195,21 @@ def plane_height(plane: Plane, xy: FloatArray) -> float:
     return float((plane.offset - n[0] * xy[0] - n[1] * xy[1]) / n[2])
 
 
+def horizontal_plane(
+    points: FloatArray, threshold: float, iterations: int, config: PatchesConfig
+) -> tuple[Plane, BoolArray] | None:
+    """:func:`ransac_plane` for a support: its normal within ``max_support_tilt_deg`` of up,
+    drawn with the config's seed."""
+    return ransac_plane(
+        points,
+        threshold,
+        np.random.default_rng(config.seed),
+        iterations=iterations,
+        up=UP,
+        max_tilt_deg=config.max_support_tilt_deg,
+    )
+
+
 def support_height(
     frame: CameraFrame, points: FloatArray, pixels: npt.NDArray[np.int64], config: PatchesConfig
 ) -> float:
@@ -212,13 +227,8 @@ def support_height(
     cloud = cloud[(cloud[:, 2] < bottom + 0.01) & (cloud[:, 2] > bottom - 0.1)]
     if len(cloud) < config.min_object_points:
         return bottom
-    found = ransac_plane(
-        cloud[:: max(1, len(cloud) // 1500)],
-        config.support_threshold_m / 2,
-        np.random.default_rng(config.seed),
-        iterations=60,
-        up=UP,
-        max_tilt_deg=config.max_support_tilt_deg,
+    found = horizontal_plane(
+        cloud[:: max(1, len(cloud) // 1500)], config.support_threshold_m / 2, 60, config
     )
     if found is None:
         return bottom
@@ -308,14 +318,7 @@ def support_plane(points: FloatArray, config: PatchesConfig) -> tuple[Plane, flo
     plane, refitted (PCA) twice to the points within ``support_refit_m`` of it, and the
     robust spread of those points (1.4826 × their median absolute residual).  The RANSAC
     band's own fit is tilted by the bottoms of the objects on the support."""
-    found = ransac_plane(
-        points,
-        config.support_threshold_m,
-        np.random.default_rng(config.seed),
-        iterations=300,
-        up=UP,
-        max_tilt_deg=config.max_support_tilt_deg,
-    )
+    found = horizontal_plane(points, config.support_threshold_m, 300, config)
     if found is None:
         return None
     plane, _ = found

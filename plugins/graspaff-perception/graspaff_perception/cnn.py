@@ -1,7 +1,8 @@
 """``perception=cnn``: a small ResNet-style CNN, trained from scratch on rendered scenes.
 
 Two inputs share one residual trunk: the target object's crop (the segmentation mask's
-bounding box, squared, enlarged by 20 %, resized to ``CROP``), which feeds the shape, material,
+bounding box, or that of the target found in the point cloud, squared, enlarged by 20 %,
+resized to ``CROP``), which feeds the shape, material,
 texture and category heads, and the whole image (resized to ``SCENE``), which feeds the
 location head.  Output: the softmax score of every value of every attribute, in the
 catalogue's vocabulary (the paper's binary vector with scores).
@@ -24,8 +25,10 @@ import torch
 from torch import nn
 
 from graspaff.catalogue import VOCABULARY
+from graspaff.registry import ConfigError
 from graspaff.types import CameraFrame, Labels, NoResult
 from graspaff_perception.frames import check_frame, mask_pixels
+from graspaff_perception.patches import PatchesConfig, segment_target
 
 STAGE = "imageToLabels"
 CROP = 96  # stored crop side (datasets keep this size)
@@ -140,18 +143,28 @@ def scene_image(rgb: npt.NDArray[np.uint8]) -> npt.NDArray[np.uint8]:
     return np.asarray(cv2.resize(rgb, SCENE, interpolation=cv2.INTER_AREA), np.uint8)
 
 
-def object_crop(frame: CameraFrame, mask_fallback: str = "centre") -> npt.NDArray[np.uint8] | None:
-    """The target's crop: from the segmentation mask, or a centred box (the head looks at the
-    target) when the frame has no target mask and ``mask_fallback == "centre"``."""
-    mask = np.asarray(frame.segmentation) == frame.target_id if frame.target_id else None
-    box = crop_box(mask) if mask is not None else None
-    if box is None:
-        if mask_fallback != "centre":
+def object_crop(
+    frame: CameraFrame, mask_fallback: str = "centre", use_sim_mask: bool = True
+) -> npt.NDArray[np.uint8] | None:
+    """The target's crop: from the segmentation mask (with ``use_sim_mask`` and a target in
+    it), else by ``mask_fallback``: ``cloud``, around the target's pixels found in the point
+    cloud (``regions=patches``'s segmentation without the mask, with its defaults);
+    ``centre``, a centred box (the head looks at the target); ``none``, no crop."""
+    box = None
+    if use_sim_mask and frame.target_id:
+        box = crop_box(np.asarray(frame.segmentation) == frame.target_id)
+    if box is None and mask_fallback == "cloud":
+        found = segment_target(frame, PatchesConfig(use_sim_mask=False))
+        if isinstance(found, NoResult):
             return None
+        mask = np.zeros(np.shape(frame.depth), bool)
+        mask[found.pixels[:, 0], found.pixels[:, 1]] = True
+        box = crop_box(mask)
+    if box is None and mask_fallback == "centre":
         h, w = frame.rgb.shape[:2]
         s = min(h, w) // 3
         box = (w // 2 - s // 2, h // 2 - s // 2, w // 2 + s // 2, h // 2 + s // 2)
-    return crop_image(np.asarray(frame.rgb), box)
+    return None if box is None else crop_image(np.asarray(frame.rgb), box)
 
 
 def prepare(
@@ -181,7 +194,9 @@ class CnnConfig:
     weights: str = ""  # state_dict file; empty: the shipped models/cnn.pt
     width: int = 16
     threads: int = 2  # torch intra-op threads at inference
-    mask_fallback: str = "centre"  # centre | none: what to crop without a target mask
+    use_sim_mask: bool = True  # crop around the target's pixels in the segmentation mask
+    mask_fallback: str = "centre"  # without the mask (or no target in it): cloud (the target
+    # found in the point cloud) | centre (a centred box) | none (no result)
     flip: bool = False  # average the scores over the crop and its mirror image
 
 
@@ -196,8 +211,16 @@ def load_model(path: Path, width: int = 16) -> tuple[AttributeNet, dict[str, Any
     return model, card
 
 
+FALLBACKS = ("cloud", "centre", "none")
+
+
 class CnnPerception:
     def __init__(self, config: CnnConfig) -> None:
+        if config.mask_fallback not in FALLBACKS:
+            raise ConfigError(
+                f"perception.mask_fallback must be one of {', '.join(FALLBACKS)}, "
+                f"got {config.mask_fallback!r}"
+            )
         self.config = config
         path = Path(config.weights) if config.weights else DEFAULT_WEIGHTS
         self.model: AttributeNet | None = None
@@ -223,9 +246,10 @@ class CnnPerception:
             return bad
         if self.model is None:
             return NoResult(STAGE, "no model", self.error)
-        crop = object_crop(frame, self.config.mask_fallback)
+        crop = object_crop(frame, self.config.mask_fallback, self.config.use_sim_mask)
         if crop is None:
-            return NoResult(STAGE, "no object found", "no target pixels in the segmentation")
+            why = "no target in the point cloud" if self.config.mask_fallback == "cloud" else ""
+            return NoResult(STAGE, "no object found", why or "no target pixels in the mask")
         probs = self.predict(crop[None], scene_image(np.asarray(frame.rgb))[None])
         return Labels(
             {

@@ -20,6 +20,7 @@ from graspaff_perception.oracle import (
 from graspaff_perception.synthetic import blank_frame, box_scene_frame
 
 from graspaff.catalogue import VOCABULARY
+from graspaff.registry import ConfigError
 from graspaff.types import Labels, NoResult, Regions
 
 needs_weights = pytest.mark.skipif(not DEFAULT_WEIGHTS.exists(), reason="no shipped CNN weights")
@@ -56,6 +57,36 @@ def test_cnn_bad_images_give_typed_no_results() -> None:
         assert isinstance(got, NoResult) and got.reason == "bad image", got
     got = CnnPerception(CnnConfig(mask_fallback="none"))(frame)
     assert isinstance(got, NoResult) and got.reason == "no object found"
+
+
+def test_the_crop_without_the_mask_comes_from_the_point_cloud() -> None:
+    frame = box_scene_frame()
+    v, u = np.mgrid[0 : frame.rgb.shape[0], 0 : frame.rgb.shape[1]]
+    rgb = np.stack([u * 255 // u.max(), v * 255 // v.max(), np.zeros_like(u)], -1)
+    frame = dataclasses.replace(frame, rgb=rgb.astype(np.uint8))  # where a crop is, it shows
+    masked = object_crop(frame)
+    assert masked is not None
+    unlabelled = dataclasses.replace(frame, segmentation=np.zeros_like(frame.segmentation))
+    cloud = object_crop(unlabelled, "cloud", use_sim_mask=False)
+    assert cloud is not None
+    np.testing.assert_array_equal(cloud, masked)  # the ray-cast box is found whole
+    assert object_crop(unlabelled, "none") is None  # the mask is asked for, and is empty
+    centre = object_crop(frame, "centre", use_sim_mask=False)
+    assert centre is not None and not np.array_equal(centre, masked)
+    assert object_crop(frame, "none", use_sim_mask=False) is None
+    assert object_crop(blank_frame(), "cloud") is None  # nothing in view
+
+
+def test_cnn_crop_fallback_is_checked_and_reported() -> None:
+    with pytest.raises(ConfigError, match=r"perception\.mask_fallback must be one of"):
+        CnnPerception(CnnConfig(mask_fallback="middle"))
+
+
+@needs_weights
+def test_cnn_with_nothing_in_the_cloud_is_a_typed_no_result() -> None:
+    got = CnnPerception(CnnConfig(use_sim_mask=False, mask_fallback="cloud"))(blank_frame())
+    assert isinstance(got, NoResult) and got.reason == "no object found"
+    assert "point cloud" in got.detail
 
 
 def test_cnn_without_weights_is_a_no_result(tmp_path) -> None:

@@ -135,3 +135,16 @@ def test_the_training_command_twice_gives_the_same_models(tmp_path: Path, monkey
     for card in (card_a, card_b):  # when and how long: the run's, not the model's
         del card["created"], card["train_seconds"]
     assert card_a == card_b
+
+
+def test_eval_perception_without_the_mask(tmp_path: Path) -> None:
+    """``experiment=no_mask``: the crop and the regions from the target found in the cloud,
+    near what the mask gives on the same two views."""
+    common = ["task=eval_perception", "eval.seed=3", "eval.n_images=2", "task.n_figure=0"]
+    masked = run([*common, "task.reasoner_labels=false"], tmp_path / "mask")
+    found = run(["experiment=no_mask", *common, "task.reasoner_labels=false"], tmp_path / "cloud")
+    assert found["failures"] == {}
+    assert found["attribute_accuracy"] == masked["attribute_accuracy"]
+    for context, d in masked["hausdorff"].items():
+        if d is not None:
+            assert found["hausdorff"][context] < d + 0.02, context

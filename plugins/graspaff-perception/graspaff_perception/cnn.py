@@ -116,7 +116,13 @@ class AttributeNet(nn.Module):
 
 def crop_box(mask: npt.NDArray[np.bool_], margin: float = 0.2) -> tuple[int, int, int, int] | None:
     """Square box ``(x0, y0, x1, y1)`` around the mask, enlarged by ``margin``; None if empty."""
-    v, u = mask_pixels(mask)
+    return pixel_box(*mask_pixels(mask), margin)
+
+
+def pixel_box(
+    v: npt.NDArray[np.int64], u: npt.NDArray[np.int64], margin: float = 0.2
+) -> tuple[int, int, int, int] | None:
+    """:func:`crop_box` of the pixels at rows ``v`` and columns ``u``."""
     if len(v) == 0:
         return None
     cx, cy = (u.min() + u.max()) / 2, (v.min() + v.max()) / 2
@@ -157,9 +163,7 @@ def object_crop(
         found = segment_target(frame, PatchesConfig(use_sim_mask=False))
         if isinstance(found, NoResult):
             return None
-        mask = np.zeros(np.shape(frame.depth), bool)
-        mask[found.pixels[:, 0], found.pixels[:, 1]] = True
-        box = crop_box(mask)
+        box = pixel_box(found.pixels[:, 0], found.pixels[:, 1])
     if box is None and mask_fallback == "centre":
         h, w = frame.rgb.shape[:2]
         s = min(h, w) // 3

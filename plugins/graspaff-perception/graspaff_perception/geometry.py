@@ -240,9 +240,19 @@ def voxel_groups(points: FloatArray, voxel: float) -> tuple[IntArray, IntArray]:
 def euclidean_clusters(points: FloatArray, radius: float, min_size: int = 1) -> list[IntArray]:
     """Connected components of the ``radius``-neighbourhood graph, largest first, each at least
     ``min_size`` points."""
+    if len(points) == 0:
+        return []
+    labels = cluster_labels(points, radius)
+    order = np.argsort(labels, kind="stable")  # each component's points in index order
+    clusters = np.split(order, np.cumsum(np.bincount(labels))[:-1])
+    return sorted((c for c in clusters if len(c) >= min_size), key=len, reverse=True)
+
+
+def cluster_labels(points: FloatArray, radius: float) -> IntArray:
+    """Every point's connected component of the ``radius``-neighbourhood graph (0, 1, ...)."""
     n = len(points)
     if n == 0:
-        return []
+        return np.zeros(0, np.int64)
     pairs = cKDTree(points).query_pairs(radius, output_type="ndarray")
     # the pairs as a sparse graph, row by row: a stable sort of the first points (a radix sort
     # for 16-bit indices), not scipy's general conversion, which costs more than the search
@@ -253,9 +263,7 @@ def euclidean_clusters(points: FloatArray, radius: float, min_size: int = 1) -> 
     graph = csr_matrix((np.ones(len(pairs)), np.take(pairs[:, 1], order), indptr), shape=(n, n))
     # weak components of the one-way edges are the components of the symmetric graph
     _, labels = connected_components(graph, directed=True, connection="weak")
-    order = np.argsort(labels, kind="stable")  # each component's points in index order
-    clusters = np.split(order, np.cumsum(np.bincount(labels))[:-1])
-    return sorted((c for c in clusters if len(c) >= min_size), key=len, reverse=True)
+    return np.asarray(labels, np.int64)
 
 
 def estimate_normals(

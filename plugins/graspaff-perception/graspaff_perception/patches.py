@@ -60,6 +60,7 @@ from graspaff_perception.geometry import (
     BoolArray,
     IntArray,
     Plane,
+    cluster_labels,
     estimate_normals,
     euclidean_clusters,
     orient_edge_on_normals,
@@ -268,7 +269,8 @@ def segment_target(frame: CameraFrame, config: PatchesConfig) -> Target | NoResu
     clusters = [c for c in clusters if _diagonal(pts[c]) <= config.max_object_m]  # furniture
     axis = frame.extrinsics[:3, 2]
     best, best_d = None, np.inf
-    for c in object_groups(pts, pix, clusters, config.group_gap_m, 1.5 * step, config):
+    groups = object_groups(pts, pix, clusters, config.group_gap_m, 1.5 * step, config.max_object_m)
+    for c in groups:
         cp = np.take(pts, c, axis=0)
         # the object must touch the support (resting on it)
         if plane.distance(cp).min() > 0.03:
@@ -296,11 +298,10 @@ def segment_target(frame: CameraFrame, config: PatchesConfig) -> Target | NoResu
     # chain of pixels between the coarse grid's may reach further than those points
     first, voxel = voxel_groups(pts, config.cluster_voxel_m)
     reach = max(config.cluster_voxel_m * 1.5, config.cluster_radius_m)
-    piece = np.zeros(len(first), np.int64)
-    for k, c in enumerate(euclidean_clusters(np.take(pts, first, axis=0), reach)):
-        piece[c] = k
-    dist, _ = cKDTree(target).query(np.take(pts, first, axis=0), distance_upper_bound=reach)
-    near = np.isin(piece[voxel], np.unique(piece[np.isfinite(dist)]))
+    reps = np.take(pts, first, axis=0)
+    piece = cluster_labels(reps, reach)
+    dist, _ = cKDTree(target).query(reps, distance_upper_bound=reach)
+    near = np.isin(piece[voxel], piece[np.isfinite(dist)])
     if near.sum() < config.min_object_points:
         return NoResult(STAGE, "no object found", f"target cluster has {int(near.sum())} points")
     if config.mixed_step_m > 0:
@@ -377,12 +378,12 @@ def object_groups(
     clusters: list[IntArray],
     gap: float,
     pixel_gap: float,
-    config: PatchesConfig,
+    max_size: float,
 ) -> list[IntArray]:
     """The clusters joined into objects: two clusters are one object when some of their points
     are within ``gap`` metres in 3-D and ``pixel_gap`` pixels in the image (parts of one
-    object seen across a depth step, or split by a thin part below the lift).  A group wider
-    than ``max_object_m`` is given cluster by cluster instead."""
+    object seen across a depth step, or split by a thin part below the lift).  A group whose
+    diagonal is over ``max_size`` metres is given cluster by cluster instead."""
     n = len(clusters)
     parent = list(range(n))
 
@@ -411,7 +412,7 @@ def object_groups(
     groups = []
     for parts in members.values():
         joined = np.concatenate(parts)
-        if len(parts) > 1 and _diagonal(points[joined]) > config.max_object_m:
+        if len(parts) > 1 and _diagonal(points[joined]) > max_size:
             groups.extend(parts)
         else:
             groups.append(joined)

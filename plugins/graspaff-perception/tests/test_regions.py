@@ -187,9 +187,9 @@ def test_object_groups_join_near_touching_clusters_and_split_what_is_too_wide() 
     points = np.vstack([p for p, _ in parts])
     pixels = np.vstack([q for _, q in parts])
     clusters = [np.arange(11), np.arange(11, 22), np.arange(22, 33)]
-    groups = object_groups(points, pixels, clusters, 0.04, 3.0, PatchesConfig())
+    groups = object_groups(points, pixels, clusters, 0.04, 3.0, 0.45)
     assert sorted(len(g) for g in groups) == [11, 22]
-    narrow = object_groups(points, pixels, clusters, 0.04, 3.0, PatchesConfig(max_object_m=0.2))
+    narrow = object_groups(points, pixels, clusters, 0.04, 3.0, 0.2)
     assert sorted(len(g) for g in narrow) == [11, 11, 11]  # joined, 23 cm wide: kept apart
 
 

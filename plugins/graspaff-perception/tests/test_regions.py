@@ -135,6 +135,13 @@ def test_parts_seen_across_a_depth_step_are_one_object() -> None:
     assert len(apart.pixels) < 0.8 * (frame.segmentation == 7).sum()
 
 
+def test_an_object_off_the_support_is_no_target() -> None:
+    """Without the mask, a box floating 5 cm above the table (nothing resting on the support)
+    is a typed no-result that says why."""
+    got = segment_target(box_scene_frame(lift=0.05), PatchesConfig(use_sim_mask=False))
+    assert isinstance(got, NoResult) and got.reason == "no object found"
+    assert "none on the support" in got.detail
+
 def test_mixed_pixels_are_the_in_between_depths_of_a_step() -> None:
     depth = np.full((6, 8), 1.0)
     depth[:, 4:] = 2.0  # a step between columns 3 and 4

@@ -32,7 +32,7 @@ from graspaff.catalogue import VOCABULARY, load_catalogue
 from graspaff.registry import ConfigError, RunContext
 from graspaff.types import ATTRIBUTES, CameraFrame, Labels, NoResult, Regions
 from graspaff_perception.frames import with_truth
-from graspaff_perception.metrics import PAPER_HAUSDORFF, SHAPE_CONTEXT
+from graspaff_perception.metrics import PAPER_HAUSDORFF, SHAPE_CONTEXT, bootstrap_ci
 from graspaff_perception.svm import atomic_write_bytes, atomic_write_text
 
 if TYPE_CHECKING:  # the simulator's frames are imported only when a task renders
@@ -401,12 +401,19 @@ class EvalPerception:
                 bar.update(t, advance=1, info=name)
         acc = {a: (correct[a] / n_labelled if n_labelled else 0.0) for a in ATTRIBUTES}
         mean = lambda v: _nan_to_none(float(np.mean(v))) if v else None  # noqa: E731
+        rng = np.random.default_rng([seed, 7])
+        ci = {}
+        for k in CONTEXTS:
+            got = bootstrap_ci(d3[k], rng)
+            ci[k] = None if got is None else list(got)
         result = {
             "attribute_accuracy": acc,
             "mean_accuracy": float(np.mean(list(acc.values()))),
             "hausdorff": {k: mean(d3[k]) for k in CONTEXTS},
             "hausdorff_2d": {k: mean(d2[k]) for k in CONTEXTS},
             "hausdorff_paper": dict(PAPER_HAUSDORFF),
+            "hausdorff_ci95": ci,
+            "hausdorff_views": {k: d3[k] for k in CONTEXTS},
             "n_views_per_context": {k: len(d3[k]) for k in CONTEXTS},
             "n_images": n_images,
             "seed": seed,

@@ -53,6 +53,15 @@ def test_eval_perception_writes_json_and_figures(tmp_path: Path) -> None:
         "location",
     }
     assert set(saved["hausdorff"]) == {"cubic", "cylindrical", "irregular", "spherical"}
+    for context, views in saved["hausdorff_views"].items():
+        assert len(views) == saved["n_views_per_context"][context]
+        ci = saved["hausdorff_ci95"][context]
+        if views:  # one view a context here: its interval is the view's value
+            assert saved["hausdorff"][context] == pytest.approx(sum(views) / len(views))
+            assert ci[0] <= saved["hausdorff"][context] <= ci[1]
+        else:
+            assert ci is None and saved["hausdorff"][context] is None
+    assert sum(map(len, saved["hausdorff_views"].values())) == 2
     assert result["mean_accuracy"] == saved["mean_accuracy"]
     assert (tmp_path / "confusion.png").stat().st_size > 1000
     assert (tmp_path / "regions_figure.png").stat().st_size > 1000

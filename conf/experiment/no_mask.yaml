@@ -7,6 +7,7 @@
 perception:
   use_sim_mask: false
   mask_fallback: cloud
+  segmentation: ${regions} # the crop's target found as regions=patches finds it
 
 regions:
   use_sim_mask: false

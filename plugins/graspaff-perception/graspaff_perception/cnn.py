@@ -13,8 +13,9 @@ beside them records the data seed, classes, sizes and held-out accuracy.
 
 from __future__ import annotations
 
+import dataclasses
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +23,8 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 import torch
+from omegaconf import OmegaConf
+from omegaconf.errors import OmegaConfBaseException
 from torch import nn
 
 from graspaff.catalogue import VOCABULARY
@@ -150,17 +153,22 @@ def scene_image(rgb: npt.NDArray[np.uint8]) -> npt.NDArray[np.uint8]:
 
 
 def object_crop(
-    frame: CameraFrame, mask_fallback: str = "centre", use_sim_mask: bool = True
+    frame: CameraFrame,
+    mask_fallback: str = "centre",
+    use_sim_mask: bool = True,
+    segmentation: PatchesConfig | None = None,
 ) -> npt.NDArray[np.uint8] | None:
     """The target's crop: from the segmentation mask (with ``use_sim_mask`` and a target in
     it), else by ``mask_fallback``: ``cloud``, around the target's pixels found in the point
-    cloud (``regions=patches``'s segmentation without the mask, with its defaults);
-    ``centre``, a centred box (the head looks at the target); ``none``, no crop."""
+    cloud (``regions=patches``'s segmentation without the mask, with ``segmentation``'s
+    parameters, by default its defaults); ``centre``, a centred box (the head looks at the
+    target); ``none``, no crop."""
     box = None
     if use_sim_mask and frame.target_id:
         box = crop_box(np.asarray(frame.segmentation) == frame.target_id)
     if box is None and mask_fallback == "cloud":
-        found = segment_target(frame, PatchesConfig(use_sim_mask=False))
+        seg = PatchesConfig() if segmentation is None else segmentation
+        found = segment_target(frame, dataclasses.replace(seg, use_sim_mask=False))
         if isinstance(found, NoResult):
             return None
         box = pixel_box(found.pixels[:, 0], found.pixels[:, 1])
@@ -202,6 +210,32 @@ class CnnConfig:
     mask_fallback: str = "centre"  # without the mask (or no target in it): cloud (the target
     # found in the point cloud) | centre (a centred box) | none (no result)
     flip: bool = False  # average the scores over the crop and its mirror image
+    segmentation: dict[str, Any] = field(default_factory=dict)  # the cloud crop's
+    # segmentation: a regions=patches config (``${regions}`` in experiment=no_mask, so a
+    # tuned regions.* reaches the crop); its fields are checked; empty, or another regions
+    # implementation's config: the patches defaults
+
+
+def cloud_segmentation(values: dict[str, Any]) -> PatchesConfig:
+    """``perception.segmentation`` as the :class:`PatchesConfig` the cloud crop segments with:
+    a ``patches`` regions config, fields and types checked; anything named otherwise (the
+    oracle's regions have no segmentation) gives the defaults."""
+    if values.get("name", "patches") != "patches":
+        return PatchesConfig()
+    try:
+        merged = OmegaConf.merge(
+            OmegaConf.structured(PatchesConfig),
+            {k: v for k, v in values.items() if k != "name"},
+        )
+    except OmegaConfBaseException as exc:
+        key = f".{exc.full_key}" if getattr(exc, "full_key", None) else ""
+        raise ConfigError(
+            f"perception.segmentation{key}: {str(exc).splitlines()[0]} "
+            "(expected regions=patches fields)"
+        ) from None
+    got = OmegaConf.to_object(merged)
+    assert isinstance(got, PatchesConfig)
+    return got
 
 
 def load_model(path: Path, width: int = 16) -> tuple[AttributeNet, dict[str, Any]]:
@@ -226,6 +260,7 @@ class CnnPerception:
                 f"got {config.mask_fallback!r}"
             )
         self.config = config
+        self.segmentation = cloud_segmentation(config.segmentation)
         path = Path(config.weights) if config.weights else DEFAULT_WEIGHTS
         self.model: AttributeNet | None = None
         self.card: dict[str, Any] = {}
@@ -250,7 +285,9 @@ class CnnPerception:
             return bad
         if self.model is None:
             return NoResult(STAGE, "no model", self.error)
-        crop = object_crop(frame, self.config.mask_fallback, self.config.use_sim_mask)
+        crop = object_crop(
+            frame, self.config.mask_fallback, self.config.use_sim_mask, self.segmentation
+        )
         if crop is None:
             why = "no target in the point cloud" if self.config.mask_fallback == "cloud" else ""
             return NoResult(STAGE, "no object found", why or "no target pixels in the mask")

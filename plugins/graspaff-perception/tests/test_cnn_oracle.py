@@ -7,6 +7,7 @@ from graspaff_perception.cnn import (
     DEFAULT_WEIGHTS,
     CnnConfig,
     CnnPerception,
+    cloud_segmentation,
     crop_box,
     object_crop,
 )
@@ -17,6 +18,7 @@ from graspaff_perception.oracle import (
     OracleRegions,
     OracleRegionsConfig,
 )
+from graspaff_perception.patches import PatchesConfig
 from graspaff_perception.synthetic import blank_frame, box_scene_frame
 
 from graspaff.catalogue import VOCABULARY
@@ -75,6 +77,24 @@ def test_the_crop_without_the_mask_comes_from_the_point_cloud() -> None:
     assert centre is not None and not np.array_equal(centre, masked)
     assert object_crop(frame, "none", use_sim_mask=False) is None
     assert object_crop(blank_frame(), "cloud") is None  # nothing in view
+
+
+def test_the_cloud_crop_segments_with_the_configured_regions_fields() -> None:
+    """``perception.segmentation`` (``${regions}`` in experiment=no_mask) reaches the crop:
+    a patches config's fields are used, checked by name and type; another regions
+    implementation's config gives the defaults."""
+    unlabelled = dataclasses.replace(
+        box_scene_frame(), segmentation=np.zeros_like(box_scene_frame().segmentation)
+    )
+    got = cloud_segmentation({"name": "patches", "group_gap_m": 0.02, "min_object_points": 10**6})
+    assert got.group_gap_m == 0.02 and got.min_object_points == 10**6
+    assert object_crop(unlabelled, "cloud", False, got) is None  # the box is too small now
+    assert object_crop(unlabelled, "cloud", False, cloud_segmentation({})) is not None
+    assert cloud_segmentation({"name": "oracle", "min_points": 5}) == PatchesConfig()
+    with pytest.raises(ConfigError, match=r"perception\.segmentation\.group_gap: .*not in"):
+        cloud_segmentation({"name": "patches", "group_gap": 0.02})
+    with pytest.raises(ConfigError, match=r"perception\.segmentation\.min_object_points: .*'many'"):
+        CnnPerception(CnnConfig(segmentation={"min_object_points": "many"}))
 
 
 def test_cnn_crop_fallback_is_checked_and_reported() -> None:

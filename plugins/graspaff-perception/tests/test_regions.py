@@ -142,6 +142,7 @@ def test_an_object_off_the_support_is_no_target() -> None:
     assert isinstance(got, NoResult) and got.reason == "no object found"
     assert "none on the support" in got.detail
 
+
 def test_mixed_pixels_are_the_in_between_depths_of_a_step() -> None:
     depth = np.full((6, 8), 1.0)
     depth[:, 4:] = 2.0  # a step between columns 3 and 4

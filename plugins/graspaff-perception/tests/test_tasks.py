@@ -9,15 +9,17 @@ import pytest
 pytestmark = pytest.mark.sim
 
 
-def run(overrides: list[str], out: Path) -> dict:
+def compose(overrides: list[str]) -> tuple:
+    """The run's config and registries, as the ``graspaff`` command composes them."""
     pytest.importorskip("graspaff_sapien.objects")
     import graspaff_perception.plugin
-    from hydra import compose, initialize_config_dir
+    from hydra import compose as hydra_compose
+    from hydra import initialize_config_dir
     from hydra.core.config_store import ConfigStore
     from hydra.core.global_hydra import GlobalHydra
 
     import graspaff.builtin
-    from graspaff.cli import config_dir, run_task
+    from graspaff.cli import config_dir
     from graspaff.config import store_configs
     from graspaff.plugins import get_plugin_manager, load_registries
 
@@ -26,9 +28,15 @@ def run(overrides: list[str], out: Path) -> dict:
     store_configs(registries, ConfigStore.instance())
     GlobalHydra.instance().clear()
     with initialize_config_dir(str(config_dir()), version_base="1.3"):
-        cfg = compose("config", overrides=overrides)
+        return hydra_compose("config", overrides=overrides), registries
+
+
+def run(overrides: list[str], out: Path) -> dict:
     from rich.console import Console
 
+    from graspaff.cli import run_task
+
+    cfg, registries = compose(overrides)
     return run_task(cfg, registries, out, Console(quiet=True))
 
 
@@ -149,23 +157,7 @@ def test_the_training_command_twice_gives_the_same_models(tmp_path: Path, monkey
 def test_no_mask_gives_the_crop_the_regions_segmentation() -> None:
     """experiment=no_mask: the CNN's crop segments with the run's regions config, overrides
     included, so a sweep over regions.* moves both."""
-    pytest.importorskip("graspaff_sapien.objects")
-    import graspaff_perception.plugin
-    from hydra import compose, initialize_config_dir
-    from hydra.core.config_store import ConfigStore
-    from hydra.core.global_hydra import GlobalHydra
-
-    import graspaff.builtin
-    from graspaff.cli import config_dir
-    from graspaff.config import store_configs
-    from graspaff.plugins import get_plugin_manager, load_registries
-
-    pm = get_plugin_manager([graspaff.builtin, graspaff_perception.plugin], entry_points=False)
-    registries = load_registries(pm)
-    store_configs(registries, ConfigStore.instance())
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(str(config_dir()), version_base="1.3"):
-        cfg = compose("config", overrides=["experiment=no_mask", "regions.group_gap_m=0.02"])
+    cfg, registries = compose(["experiment=no_mask", "regions.group_gap_m=0.02"])
     cnn = registries["perception"].build(cfg.perception)
     assert cnn.segmentation.group_gap_m == 0.02 and not cnn.segmentation.use_sim_mask
     assert registries["regions"].build(cfg.regions).config.group_gap_m == 0.02

@@ -22,7 +22,7 @@ import argparse
 import json
 import math
 import sys
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -39,7 +39,7 @@ class PoolError(ValueError):
     """An input that cannot be pooled; the message names the file and the field."""
 
 
-def eval_files(paths: Iterable[Path]) -> list[Path]:
+def eval_files(paths: Sequence[Path]) -> list[Path]:
     """The eval results named: files as given, folders searched for ``perception_eval.json``."""
     out: list[Path] = []
     for p in paths:
@@ -81,6 +81,16 @@ def read_eval(path: Path) -> dict[str, Any]:
     return data
 
 
+def verdict(ci: tuple[float, float] | None, paper: float) -> str:
+    """``met`` when the whole interval is at or under the paper's figure, ``not met`` when it
+    is all over it, else ``undecided`` (``no views`` without an interval)."""
+    if ci is None:
+        return "no views"
+    if ci[1] <= paper:
+        return "met"
+    return "not met" if ci[0] > paper else "undecided"
+
+
 def pool(
     results: Sequence[tuple[Path, Mapping[str, Any]]],
     rng: np.random.Generator,
@@ -111,21 +121,12 @@ def pool(
             views = [x for _, r in runs for x in r["hausdorff_views"].get(c, [])]
             ci = bootstrap_ci(views, rng, n_boot)
             paper = PAPER_HAUSDORFF[c]
-            verdict = (
-                "no views"
-                if ci is None
-                else "met"
-                if ci[1] <= paper
-                else "not met"
-                if ci[0] > paper
-                else "undecided"
-            )
             contexts[c] = {
                 "n_views": len(views),
                 "mean": float(np.mean(views)) if views else None,
                 "ci95": None if ci is None else list(ci),
                 "paper": paper,
-                "verdict": verdict,
+                "verdict": verdict(ci, paper),
                 "per_seed": per_seed,
             }
         out[label] = {

@@ -87,6 +87,12 @@ def test_unpoolable_files_are_named_with_the_field(tmp_path: Path) -> None:
     bad.write_text(json.dumps(_result(0, {"cubic": [0.01, "x"]})))
     with pytest.raises(PoolError, match=r"bad\.json: field 'hausdorff_views\.cubic'"):
         read_eval(bad)
+    (tmp_path / "list.json").write_text("[1, 2]")
+    with pytest.raises(PoolError, match=r"list\.json: expected a JSON object .*got list"):
+        read_eval(tmp_path / "list.json")
+    (tmp_path / "noseed.json").write_text(json.dumps({"hausdorff_views": {}}))
+    with pytest.raises(PoolError, match=r"noseed\.json: field 'seed' missing or not an integer"):
+        read_eval(tmp_path / "noseed.json")
     (tmp_path / "cut.json").write_text('{"seed": 0, ')
     with pytest.raises(PoolError, match=r"cut\.json: not readable as JSON"):
         read_eval(tmp_path / "cut.json")
@@ -109,3 +115,5 @@ def test_the_command_pools_a_sweep_folder(tmp_path: Path, capsys) -> None:
     assert "cnn/patches: pooled 3-D d_h, eval seeds 0, 1" in capsys.readouterr().out
     assert main([str(tmp_path / "nowhere")]) == 2
     assert "nowhere: no such file or folder" in capsys.readouterr().err
+    assert main([str(tmp_path / "sweep"), "--boot", "0"]) == 2
+    assert "--boot must be at least 1, got 0" in capsys.readouterr().err

@@ -175,7 +175,7 @@ def train(
             idx = order[i : i + settings.batch]
             c, s = _augment(crops[idx], scenes[idx], g)
             out = model(c, s)
-            loss = sum(loss_fn(out[a], ys[a][idx]) for a in ys)
+            loss = sum((loss_fn(out[a], ys[a][idx]) for a in ys), torch.zeros(()))
             opt.zero_grad()
             loss.backward()
             opt.step()

@@ -307,7 +307,7 @@ class PointTrees:
     _children: npt.NDArray[np.int32] = field(init=False, repr=False, compare=False)
     _feature: npt.NDArray[np.int32] = field(init=False, repr=False, compare=False)
     _roots: npt.NDArray[np.int32] = field(init=False, repr=False, compare=False)
-    _onehot: FloatArray = field(init=False, repr=False, compare=False)
+    _class_trees: tuple[npt.NDArray[np.int64], ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         n_trees, width = self.feature.shape
@@ -325,19 +325,20 @@ class PointTrees:
         root = np.arange(n_trees, dtype=np.int32)[:, None] * width
         # flat node indices: children[2k] is node k's right child, children[2k + 1] its left
         children = np.stack([self.right + root, self.left + root], axis=-1).astype(np.int32)
-        onehot = np.zeros((n_trees, len(self.classes)))
-        onehot[np.arange(n_trees), self.tree_class] = 1.0
+        class_trees = tuple(np.flatnonzero(self.tree_class == c) for c in range(len(self.classes)))
         object.__setattr__(self, "_children", children.ravel())
         object.__setattr__(self, "_feature", self.feature.ravel().astype(np.int32))
         object.__setattr__(self, "_roots", root.ravel())
-        object.__setattr__(self, "_onehot", onehot)
+        object.__setattr__(self, "_class_trees", class_trees)
 
     @property
     def n_features(self) -> int:
         return self.n_inputs
 
     def logits(self, x: FloatArray, chunk: int = 8192) -> FloatArray:
-        """The summed leaf values per class, plus the baseline (``chunk`` rows at a time)."""
+        """The summed leaf values per class, plus the baseline (``chunk`` rows at a time).
+        Each row's sums are taken alone, in tree order, so they do not depend on the chunk
+        or on the other rows (a matrix product's would, on the BLAS's blocking)."""
         x = np.asarray(x, dtype=np.float64)
         if len(x) > chunk:
             return np.vstack([self.logits(x[i : i + chunk]) for i in range(0, len(x), chunk)])
@@ -352,7 +353,11 @@ class PointTrees:
             if missing is not None:
                 go_left |= np.isnan(v) & missing[node]
             node = self._children[2 * node + go_left]
-        out: FloatArray = self.value.ravel()[node] @ self._onehot + self.baseline
+        leaf = self.value.ravel()[node]
+        out: FloatArray = (
+            np.column_stack([leaf[:, trees].sum(axis=1) for trees in self._class_trees])
+            + self.baseline
+        )
         return out
 
     def probabilities(self, x: FloatArray) -> FloatArray:

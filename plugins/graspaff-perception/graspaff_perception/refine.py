@@ -337,8 +337,9 @@ class PointTrees:
 
     def logits(self, x: FloatArray, chunk: int = 8192) -> FloatArray:
         """The summed leaf values per class, plus the baseline (``chunk`` rows at a time).
-        Each row's sums are taken alone, in tree order, so they do not depend on the chunk
-        or on the other rows (a matrix product's would, on the BLAS's blocking)."""
+        Each row's sums are taken on their own (numpy's sum over that row's trees), so they
+        do not depend on the chunk or on the other rows, as a matrix product's would on the
+        BLAS's blocking."""
         x = np.asarray(x, dtype=np.float64)
         if len(x) > chunk:
             return np.vstack([self.logits(x[i : i + chunk]) for i in range(0, len(x), chunk)])

@@ -3,7 +3,8 @@
 Renders one eval set (the frames of ``graspaff task=eval_perception eval.seed=S``, or any plan
 seed and instance offset) once and runs every variant on each frame, so that differences are
 the variants' own, not the renders'.  A variant is ``NAME=REFINER[:FIELD=VALUE,...]``: a
-refiner file (empty: the shipped one) and :class:`PatchesConfig` fields to override::
+refiner file (empty: the shipped one) and :class:`PatchesConfig` fields to override (a list
+field's entries joined by ``+``, ``more_sets=`` for none)::
 
     python -m graspaff_perception.compare_regions --eval-seed 0 \\
         shipped= loose=:component_max_confidence=0.9 other=/tmp/r.npz --json out.json
@@ -30,7 +31,7 @@ from graspaff_perception.patches import Patches, PatchesConfig
 from graspaff_perception.svm import atomic_write_text
 from graspaff_perception.tasks import CONTEXTS, eval_frames, eval_set, run_regions
 
-KINDS: dict[str, type] = {"int": int, "float": float, "bool": bool, "str": str}
+KINDS: dict[str, type] = {"int": int, "float": float, "bool": bool, "str": str, "list[str]": list}
 
 
 def parse_variant(text: str) -> tuple[str, PatchesConfig]:
@@ -51,7 +52,9 @@ def parse_variant(text: str) -> tuple[str, PatchesConfig]:
         if kind is None:
             raise ValueError(f"variant {name!r}: field {key} cannot be set here")
         try:
-            if kind is bool:
+            if kind is list:  # entries joined by "+"; empty: none
+                kwargs[key] = [v for v in value.split("+") if v]
+            elif kind is bool:
                 if value.lower() not in ("true", "false", "1", "0"):
                     raise ValueError(value)
                 kwargs[key] = value.lower() in ("true", "1")

@@ -41,7 +41,7 @@ Following the paper (Sec. IV-B), on the head camera's cloud:
 from __future__ import annotations
 
 import zipfile
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
 from typing import Any, TypeVar
@@ -88,6 +88,7 @@ MODEL_DIR = Path(__file__).resolve().parent / "models"
 DEFAULT_SVM = MODEL_DIR / "regions_svm.npz"
 DEFAULT_REFINER = MODEL_DIR / "regions_refine.npz"
 DEFAULT_CONTEXT = MODEL_DIR / "regions_context.npz"
+SET_FILES = ("regions_svm.npz", "regions_refine.npz", "regions_context.npz")  # a model set's
 
 
 @dataclass
@@ -99,6 +100,10 @@ class PatchesConfig:
     context: bool = True  # re-label the points the refiner was unsure of from their
     # neighbours' probabilities
     context_model: str = ""  # its file (.npz); empty: the shipped models/regions_context.npz
+    more_sets: list[str] = field(default_factory=lambda: ["regions_seed1000"])  # folders of
+    # further model sets, each the three files above as `task=train_perception
+    # task.output=DIR` writes them (a bare name: a folder of the package's models/); the draws
+    # are dealt to the sets in turn, the files above first ([]: those files alone)
     context_below: float = 0.999  # "unsure": the refiner's largest probability is under this
     # segmentation without the mask
     support_threshold_m: float = 0.006  # RANSAC inlier band of the support plane
@@ -121,7 +126,8 @@ class PatchesConfig:
     # decomposition
     max_points: int = 1500
     draws: int = 2  # the labellers' probabilities are averaged over this many down-samplings
-    # of the points (seeds seed, seed + 1, ...), each decomposed and scored on its own
+    # of the points (seeds seed, seed + 1, ...), each decomposed and scored on its own, draw k
+    # by model set k mod the number of sets (so at least one draw a set)
     knn: int = 8
     n_seeds: int = 4
     max_patch_m: float = 0.015
@@ -845,57 +851,123 @@ def point_features(
 # -- the stage ------------------------------------------------------------------------------
 
 
+@dataclass(frozen=True)
+class ModelSet:
+    """One trained set of the region models: the patch SVM, the refiner that reads its scores
+    and the context model that reads the refiner (None where switched off)."""
+
+    svm: RbfSvm
+    refiner: PointEnsemble | None
+    context: PointTrees | None
+
+
+def set_folder(name: str) -> Path:
+    """The folder of a ``more_sets`` entry: a bare name is one of the package's models/."""
+    path = Path(name)
+    return MODEL_DIR / path if len(path.parts) == 1 and not path.is_absolute() else path
+
+
 class Patches:
     """The ``regionsFromCloud`` implementation."""
 
     def __init__(self, config: PatchesConfig) -> None:
         if config.draws < 1:
             raise ConfigError(f"regions.draws must be at least 1, got {config.draws}")
+        n_sets = 1 + len(config.more_sets)
+        if config.draws < n_sets:
+            raise ConfigError(
+                f"regions.draws={config.draws}: the {n_sets} model sets (the shipped or named "
+                f"files and regions.more_sets={list(config.more_sets)}) read a draw each at "
+                f"least; set regions.draws={n_sets} or more, or regions.more_sets=[]"
+            )
         self.config = config
-        self.svm: RbfSvm | None = None
-        self.refiner: PointEnsemble | None = None
-        self.context: PointTrees | None = None
+        self.sets: list[ModelSet] = []
         self.model_error = ""  # why the stage cannot run (missing or unusable model files)
-        path = Path(config.model) if config.model else DEFAULT_SVM
-        if not path.exists():
-            self.model_error = f"no region SVM at {path}; run `graspaff task=train_perception`"
-            return
-        try:
-            self.svm, self.meta = RbfSvm.load(path)
-        except (OSError, ValueError, KeyError, zipfile.BadZipFile) as exc:
-            self.model_error = f"unreadable region SVM {path}: {type(exc).__name__}: {exc}"
-            return
-        if not config.refine:
-            return
-        n_scores = len(self.svm.classes)
-        self.refiner = self._point_model(
-            PointEnsemble,
+        first = self._model_set(
+            Path(config.model) if config.model else DEFAULT_SVM,
             Path(config.refiner) if config.refiner else DEFAULT_REFINER,
-            "region refiner",
+            Path(config.context_model) if config.context_model else DEFAULT_CONTEXT,
+            "",
+        )
+        # the first set's models, for callers that read them (None where missing)
+        self.svm: RbfSvm | None = first.svm if first else None
+        self.refiner: PointEnsemble | None = first.refiner if first else None
+        self.context: PointTrees | None = first.context if first else None
+        if first is None:
+            return
+        self.sets.append(first)
+        for name in config.more_sets:
+            folder = set_folder(name)
+            where = f" (regions.more_sets entry {name!r})"
+            svm, refiner, context = (folder / f for f in SET_FILES)
+            more = self._model_set(svm, refiner, context, where)
+            if more is None:
+                return
+            mismatch = [
+                what
+                for what, a, b in (
+                    ("SVM", first.svm, more.svm),
+                    ("refiner", first.refiner, more.refiner),
+                )
+                if a is not None and b is not None and not np.array_equal(a.classes, b.classes)
+            ]
+            if mismatch:
+                self.model_error = (
+                    f"the {mismatch[0]} in {folder}{where} gives regions other than the first "
+                    f"set's ({first.svm.classes.tolist()})"
+                )
+                return
+            self.sets.append(more)
+
+    def _model_set(
+        self, path: Path, refiner_path: Path, context_path: Path, where: str
+    ) -> ModelSet | None:
+        """The models of one set as the config switches them on, or None with
+        :attr:`model_error` saying why (``where`` names the config entry, if any)."""
+        config = self.config
+        if not path.exists():
+            self.model_error = (
+                f"no region SVM at {path}{where}; run `graspaff task=train_perception`"
+            )
+            return None
+        try:
+            svm, _ = RbfSvm.load(path)
+        except (OSError, ValueError, KeyError, zipfile.BadZipFile) as exc:
+            self.model_error = f"unreadable region SVM {path}{where}: {type(exc).__name__}: {exc}"
+            return None
+        if not config.refine:
+            return ModelSet(svm, None, None)
+        n_scores = len(svm.classes)
+        refiner = self._point_model(
+            PointEnsemble,
+            refiner_path,
+            f"region refiner{where}",
             N_POINT_FEATURES + n_scores,
             f"{N_POINT_FEATURES} per point + {n_scores} SVM scores of {path.name}",
             "regions.refine",
         )
-        if self.refiner is None or not config.context:
-            return
-        n_context = n_context_features(len(self.refiner.classes))
-        cpath = Path(config.context_model) if config.context_model else DEFAULT_CONTEXT
-        self.context = self._point_model(
+        if refiner is None:
+            return None
+        if not config.context:
+            return ModelSet(svm, refiner, None)
+        n_context = n_context_features(len(refiner.classes))
+        context = self._point_model(
             PointTrees,
-            cpath,
-            "region context model",
-            self.refiner.n_features + n_context,
-            f"the refiner's {self.refiner.n_features} inputs + {n_context} context features",
+            context_path,
+            f"region context model{where}",
+            refiner.n_features + n_context,
+            f"the refiner's {refiner.n_features} inputs + {n_context} context features",
             "regions.context",
         )
-        if self.context is not None and not np.array_equal(
-            self.context.classes, self.refiner.classes
-        ):
+        if context is None:
+            return None
+        if not np.array_equal(context.classes, refiner.classes):
             self.model_error = (
-                f"region context model {cpath} gives regions "
-                f"{self.context.classes.tolist()}, the refiner {self.refiner.classes.tolist()}"
+                f"region context model {context_path}{where} gives regions "
+                f"{context.classes.tolist()}, the refiner {refiner.classes.tolist()}"
             )
-            self.context = None
+            return None
+        return ModelSet(svm, refiner, context)
 
     def _point_model(
         self, kind: type[M], path: Path, what: str, n_features: int, layout: str, switch: str
@@ -990,28 +1062,40 @@ class Patches:
         ``context_below``) re-read by the context model when there is one.  Each model's
         scores are averaged over ``draws`` decompositions of differently down-sampled points
         (where a draw puts a patch, the object's ends and its frame moves a boundary that
-        the models place from them by a pixel or two).  Also the first draw's decomposition
-        and each label's confidence (the last model's probability; 0 for SVM labels)."""
-        assert self.svm is not None
+        the models place from them by a pixel or two), draw k read by model set k mod the
+        number of sets (each set's mistakes are its training's own).  Also the first draw's
+        decomposition and each label's confidence (the last model's probability; 0 for SVM
+        labels)."""
+        assert self.sets
         pts = target.points
-        draws = [self._draw(target, eye, self.config.seed + k) for k in range(self.config.draws)]
-        dec = draws[0][0]
-        if self.refiner is None:
-            votes = np.mean([scores[d.patch[near]] for d, scores, near in draws], axis=0)
-            return dec, self.svm.classes[np.argmax(votes, axis=1)], np.zeros(len(pts))
-        xs = [point_features(d, scores, pts, near) for d, scores, near in draws]
-        prob = np.mean([self.refiner.probabilities(x) for x in xs], axis=0)
+        read = []  # (its set, the draw's decomposition, nearest down-sampled point, SVM scores)
+        for k in range(self.config.draws):
+            models = self.sets[k % len(self.sets)]
+            d, near = self._draw(target, eye, self.config.seed + k)
+            read.append((models, d, near, models.svm.decision(patch_features(d))))
+        dec = read[0][1]
+        if not self.config.refine:
+            votes = np.mean([scores[d.patch[near]] for _, d, near, scores in read], axis=0)
+            return dec, self.sets[0].svm.classes[np.argmax(votes, axis=1)], np.zeros(len(pts))
+        xs, probs = [], []
+        for models, d, near, scores in read:
+            assert models.refiner is not None
+            xs.append(point_features(d, scores, pts, near))
+            probs.append(models.refiner.probabilities(xs[-1]))
+        prob = np.mean(probs, axis=0)
+        assert self.refiner is not None
         classes = self.refiner.classes
-        if self.context is None:
+        if not self.config.context:
             return dec, classes[np.argmax(prob, axis=1)], prob.max(axis=1)
         ctx = context_features(pts, target.pixels, prob)
         mixed = prob.copy()
         unsure = unsure_points(prob, ctx, self.config.context_below)
         if unsure.any():
-            mixed[unsure] = np.mean(
-                [self.context.probabilities(np.hstack([x[unsure], ctx[unsure]])) for x in xs],
-                axis=0,
-            )
+            reread = []
+            for (models, *_), x in zip(read, xs, strict=True):
+                assert models.context is not None
+                reread.append(models.context.probabilities(np.hstack([x[unsure], ctx[unsure]])))
+            mixed[unsure] = np.mean(reread, axis=0)
         labels = keep_regions(
             classes[np.argmax(prob, axis=1)],
             classes[np.argmax(mixed, axis=1)],
@@ -1021,11 +1105,10 @@ class Patches:
 
     def _draw(
         self, target: Target, eye: FloatArray, seed: int
-    ) -> tuple[Decomposition, FloatArray, npt.NDArray[np.int64]]:
+    ) -> tuple[Decomposition, npt.NDArray[np.int64]]:
         """One draw: the target's points down-sampled with ``seed`` and decomposed (its
-        k-means seeded alike), the SVM scores of the patches, and the down-sampled point
-        nearest each full-resolution point."""
-        assert self.svm is not None
+        k-means seeded alike), and the down-sampled point nearest each full-resolution
+        point."""
         config = replace(self.config, seed=seed)
         dec = decompose(
             downsample(target.points, config.max_points, seed),
@@ -1034,7 +1117,7 @@ class Patches:
             support_z=target.support_z,
         )
         _, near = cKDTree(dec.points).query(target.points, k=1)
-        return dec, self.svm.decision(patch_features(dec)), near
+        return dec, near
 
 
 def keep_regions(

@@ -13,6 +13,9 @@ def test_variants_parse_into_typed_configs() -> None:
     assert config.component_max_confidence == 0.9 and config.component_min_main == 0
     assert parse_variant("shipped=") == ("shipped", PatchesConfig())
     assert parse_variant("raw=:clean_components=false")[1].clean_components is False
+    alone = parse_variant("alone=:more_sets=,draws=1")[1]
+    assert alone.more_sets == [] and alone.draws == 1
+    assert parse_variant("two=:more_sets=a+/tmp/b,draws=3")[1].more_sets == ["a", "/tmp/b"]
 
 
 @pytest.mark.parametrize(

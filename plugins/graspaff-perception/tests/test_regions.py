@@ -1,4 +1,5 @@
 import dataclasses
+from typing import Any
 
 import numpy as np
 import pytest
@@ -542,25 +543,26 @@ def test_context_model_is_optional_and_an_unusable_one_is_named(tmp_path) -> Non
 
 def test_the_context_model_reads_only_the_points_the_refiner_was_unsure_of() -> None:
     frame = box_scene_frame()
-    one = PatchesConfig(draws=1)  # the draws' mean probabilities are less sure
+    one = PatchesConfig(draws=1, more_sets=[])  # the draws' mean probabilities are less sure
     refiner_only = Patches(dataclasses.replace(one, context=False)).run(frame)[1]
     none_unsure = Patches(dataclasses.replace(one, context_below=0.0)).run(frame)[1]
     np.testing.assert_array_equal(none_unsure["point_labels"], refiner_only["point_labels"])
     impl = Patches(PatchesConfig(context_below=1.01))  # every point re-read
     seen: list[int] = []
-    assert impl.context is not None
-    probabilities = impl.context.probabilities
+    assert len(impl.sets) == 2
+    for models in impl.sets:
+        assert models.context is not None
 
-    def spy(x: np.ndarray) -> np.ndarray:
-        seen.append(len(x))
-        return probabilities(x)
+        def spy(x: np.ndarray, read: Any = models.context.probabilities) -> np.ndarray:
+            seen.append(len(x))
+            return read(x)  # type: ignore[no-any-return]
 
-    object.__setattr__(impl.context, "probabilities", spy)
+        object.__setattr__(models.context, "probabilities", spy)
     info = impl.run(frame)[1]
-    assert seen == [len(info["points"])] * impl.config.draws  # once a draw
+    assert seen == [len(info["points"])] * impl.config.draws  # once a draw, by its set
 
 
-def test_draws_average_the_refiners_probabilities_over_down_samplings() -> None:
+def test_draws_average_the_refiners_probabilities_dealt_to_the_model_sets_in_turn() -> None:
     frame = box_scene_frame()
     config = PatchesConfig(
         draws=3,
@@ -571,24 +573,50 @@ def test_draws_average_the_refiners_probabilities_over_down_samplings() -> None:
         snap_planes=False,
     )
     stage = Patches(config)
-    assert stage.refiner is not None
+    assert [m.svm for m in stage.sets] == [stage.svm, stage.sets[1].svm]
+    assert stage.sets[0].svm is not stage.sets[1].svm  # the shipped second set
     target = segment_target(frame, config)
     assert not isinstance(target, NoResult) and len(target.points) > 2 * config.max_points
     eye = frame.extrinsics[:3, 3]
     draws = [stage._draw(target, eye, seed) for seed in (0, 1, 2)]
     assert not np.array_equal(draws[0][0].points, draws[1][0].points)
-    prob = [
-        stage.refiner.probabilities(point_features(dec, scores, target.points, near))
-        for dec, scores, near in draws
-    ]
+    readers = [stage.sets[0], stage.sets[1], stage.sets[0]]  # draw k: set k mod 2
+    prob = []
+    for models, (dec, near) in zip(readers, draws, strict=True):
+        assert models.refiner is not None
+        scores = models.svm.decision(patch_features(dec))
+        prob.append(models.refiner.probabilities(point_features(dec, scores, target.points, near)))
     info = stage.run(frame)[1]
     mean = (prob[0] + prob[1] + prob[2]) / 3
-    np.testing.assert_array_equal(info["point_labels"], stage.refiner.classes[mean.argmax(1)])
+    classes = readers[0].refiner.classes  # type: ignore[union-attr]
+    np.testing.assert_array_equal(info["point_labels"], classes[mean.argmax(1)])
     np.testing.assert_array_equal(info["decomposition"].points, draws[0][0].points)
-    one = Patches(dataclasses.replace(config, draws=1)).run(frame)[1]["point_labels"]
-    np.testing.assert_array_equal(one, stage.refiner.classes[prob[0].argmax(1)])
+    alone = dataclasses.replace(config, draws=1, more_sets=[])
+    one = Patches(alone).run(frame)[1]["point_labels"]
+    np.testing.assert_array_equal(one, classes[prob[0].argmax(1)])
     with pytest.raises(ConfigError, match=r"regions\.draws must be at least 1, got 0"):
         Patches(dataclasses.replace(config, draws=0))
+    with pytest.raises(ConfigError, match=r"regions\.draws=1: the 2 model sets .* read a draw"):
+        Patches(dataclasses.replace(config, draws=1))
+
+
+def test_a_missing_or_mismatched_model_set_is_named_in_the_no_result(tmp_path) -> None:
+    from graspaff_perception.patches import MODEL_DIR, SET_FILES, set_folder
+    from graspaff_perception.svm import RbfSvm
+
+    assert set_folder("regions_seed1000") == MODEL_DIR / "regions_seed1000"
+    assert set_folder(str(tmp_path)) == tmp_path
+    got = Patches(PatchesConfig(more_sets=[str(tmp_path / "nowhere")]))(box_scene_frame())
+    assert isinstance(got, NoResult) and got.reason == "no model"
+    assert "regions.more_sets entry" in got.detail and "nowhere" in got.detail
+    svm, meta = RbfSvm.load(MODEL_DIR / SET_FILES[0])
+    two = dataclasses.replace(svm, classes=svm.classes[::-1].copy())  # regions listed otherwise
+    two.save(tmp_path / SET_FILES[0], meta)
+    for name in SET_FILES[1:]:
+        (tmp_path / name).write_bytes((MODEL_DIR / name).read_bytes())
+    got = Patches(PatchesConfig(more_sets=[str(tmp_path)]))(box_scene_frame())
+    assert isinstance(got, NoResult) and got.reason == "no model"
+    assert f"the SVM in {tmp_path}" in got.detail and "other than the first set's" in got.detail
 
 
 def test_keep_regions_lets_the_context_move_a_boundary_but_not_remove_a_region() -> None:

@@ -54,7 +54,7 @@ def test_the_context_model_is_trained_on_what_it_sees_at_run_time(renderer) -> N
     from graspaff_perception.train_regions import point_dataset
 
     lf = renderer.render("kitchen", "mug", 10_001, np.random.default_rng(1), views=1)[0]
-    config = PatchesConfig(clean_components=False, fill_islands=False, draws=1)
+    config = PatchesConfig(clean_components=False, fill_islands=False, draws=1, more_sets=[])
     stage = Patches(config)
     assert stage.svm is not None and stage.refiner is not None and stage.context is not None
     _, info = stage.run(lf.frame)

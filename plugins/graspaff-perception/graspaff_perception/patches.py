@@ -88,7 +88,7 @@ MODEL_DIR = Path(__file__).resolve().parent / "models"
 DEFAULT_SVM = MODEL_DIR / "regions_svm.npz"
 DEFAULT_REFINER = MODEL_DIR / "regions_refine.npz"
 DEFAULT_CONTEXT = MODEL_DIR / "regions_context.npz"
-SET_FILES = ("regions_svm.npz", "regions_refine.npz", "regions_context.npz")  # a model set's
+SET_FILES = ("regions_svm.npz", "regions_refine.npz", "regions_context.npz")  # one set
 
 
 @dataclass

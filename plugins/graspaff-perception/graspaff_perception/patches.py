@@ -889,10 +889,6 @@ class Patches:
             Path(config.context_model) if config.context_model else DEFAULT_CONTEXT,
             "",
         )
-        # the first set's models, for callers that read them (None where missing)
-        self.svm: RbfSvm | None = first.svm if first else None
-        self.refiner: PointEnsemble | None = first.refiner if first else None
-        self.context: PointTrees | None = first.context if first else None
         if first is None:
             return
         self.sets.append(first)
@@ -903,21 +899,30 @@ class Patches:
             more = self._model_set(svm, refiner, context, where)
             if more is None:
                 return
-            mismatch = [
-                what
-                for what, a, b in (
-                    ("SVM", first.svm, more.svm),
-                    ("refiner", first.refiner, more.refiner),
-                )
-                if a is not None and b is not None and not np.array_equal(a.classes, b.classes)
-            ]
-            if mismatch:
-                self.model_error = (
-                    f"the {mismatch[0]} in {folder}{where} gives regions other than the first "
-                    f"set's ({first.svm.classes.tolist()})"
-                )
-                return
+            for what, a, b in (
+                ("SVM", first.svm, more.svm),
+                ("refiner", first.refiner, more.refiner),
+            ):
+                if a is not None and b is not None and not np.array_equal(a.classes, b.classes):
+                    self.model_error = (
+                        f"the {what} in {folder}{where} gives regions other than the first "
+                        f"set's ({first.svm.classes.tolist()})"
+                    )
+                    return
             self.sets.append(more)
+
+    # the first set's models, for callers that read them (None where missing)
+    @property
+    def svm(self) -> RbfSvm | None:
+        return self.sets[0].svm if self.sets else None
+
+    @property
+    def refiner(self) -> PointEnsemble | None:
+        return self.sets[0].refiner if self.sets else None
+
+    @property
+    def context(self) -> PointTrees | None:
+        return self.sets[0].context if self.sets else None
 
     def _model_set(
         self, path: Path, refiner_path: Path, context_path: Path, where: str

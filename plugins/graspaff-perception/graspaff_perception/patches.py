@@ -146,7 +146,8 @@ class PatchesConfig:
     component_radius_m: float = 0.006  # neighbourhood radius of those pieces
     component_min_share: float = 0.5  # pieces under this share of the largest are strays,
     component_max_stray: float = 0.05  # if also under this share of all the object's points
-    component_max_confidence: float = 0.8  # and the refiner's mean probability is at most this
+    component_max_confidence: float = 0.7  # and the models' mean probability is at most this
+    # (0.8 was chosen for one model set; with two, 0.7 scores lower d_h: docs/perception.md)
     component_min_main: int = 12  # a region whose largest piece is smaller keeps all its pieces
     # (a thin band seen edge-on is specks, none of them its main piece)
     region_min_share: float = 0.03  # a whole region under this share of the points is a stray

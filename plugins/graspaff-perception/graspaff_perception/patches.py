@@ -22,7 +22,8 @@ Following the paper (Sec. IV-B), on the head camera's cloud:
    model below averages its probabilities over them.
 3. **Label patches** with a grasp region 1-3 by an RBF SVM on per-patch shape-context features
    (position in the object's canonical frame, normal, spread, local cross-section, object
-   extents), trained on the catalogue models' ground-truth face labels rendered in SAPIEN
+   extents, without the bumps that stand out of a box-like object's ends), trained on the
+   catalogue models' ground-truth face labels rendered in SAPIEN
    (:mod:`graspaff_perception.train_regions`).
 4. **Refine** (``refine=true``): every full-resolution point gets its own label from its shape
    context and its nearest down-sampled point's patch's SVM scores
@@ -133,6 +134,10 @@ class PatchesConfig:
     max_patch_m: float = 0.015
     max_depth: int = 6
     delta: float = 0.7  # weight of geodesic vs angular distance (Katz & Tal's δ)
+    trim_end_bumps: bool = True  # the object's extents along u leave out points standing out
+    # of a straight end (a bumpy texture's bumps; :func:`end_bumps`), and its frame is
+    # refitted without them
+    end_bump_min_m: float = 0.0025  # ... when the farthest stands this far out of the end
     edge_on_outward: bool = True  # a near-horizontal normal seen edge-on points away from the
     # object's vertical axis (the viewpoint cannot orient it), not towards the camera
     min_object_points: int = 40
@@ -176,6 +181,7 @@ class Decomposition:
     normals: FloatArray
     patch: npt.NDArray[np.int64]
     frame: FloatArray  # (4, 4) canonical object frame: columns u, v, up, origin
+    extent: BoolArray | None = None  # the points that set the object's extents (None: all)
 
     @cached_property
     def context(self) -> ShapeContext:
@@ -486,6 +492,84 @@ def canonical_frame(points: FloatArray, support_z: float) -> FloatArray:
     return m
 
 
+def _local(points: FloatArray, frame: FloatArray) -> FloatArray:
+    """Points in a canonical frame: (u, v, h)."""
+    return (points - frame[:3, 3]) @ frame[:3, :3]
+
+
+END_SLAB_M = 0.010  # an end: the points this near the object's extreme along u
+END_BIN_M = 0.005  # across it, bins this wide; each bin's outermost point
+END_TOLERANCE_M = 0.001  # a straight end: a line across v through all but a few bins'
+END_STRAIGHT_SHARE = 0.6  # outermost points (this share of the bins, within the tolerance)
+END_MIN_BINS = 4  # and at least this many bins (a thin object's end is not tested)
+END_MAX_SLOPE = 0.1  # the line within about 6 degrees of square to u
+END_MARGIN_M = 0.0005  # a point farther than this beyond the line stands out of the end
+END_MIN_FILL = 0.9  # only a box-like footprint's ends: the points' convex hull fills this
+# share of their minimum-area rectangle (boxes, books, sponges 0.94-1.0; round or tapering
+# objects under 0.89: a ball's far side can look straight)
+
+
+def _beyond_straight_edge(u: FloatArray, v: FloatArray, min_out: float) -> BoolArray:
+    """The points standing out beyond the far end (largest ``u``) when that end is a
+    straight edge across ``v`` and the farthest of them stands ``min_out`` or more out."""
+    out = np.zeros(len(u), bool)
+    near = np.flatnonzero(u > u.max() - END_SLAB_M)
+    if len(near) < 2 * END_MIN_BINS:
+        return out
+    bins = np.floor((v[near] - v[near].min()) / END_BIN_M).astype(np.int64)
+    edge = np.full(int(bins.max()) + 1, -np.inf)
+    np.maximum.at(edge, bins, u[near])
+    centre = (np.arange(len(edge)) + 0.5) * END_BIN_M + v[near].min()
+    filled = np.isfinite(edge)
+    edge, centre = edge[filled], centre[filled]
+    if len(edge) < END_MIN_BINS:
+        return out
+    on = np.abs(edge - np.median(edge)) <= 1.5 * END_TOLERANCE_M
+    line = np.zeros(2)
+    for _ in range(3):  # a line through the bins' outermost points, refitted to its inliers
+        if on.sum() < 2:
+            return out
+        line = np.polyfit(centre[on], edge[on], 1)
+        on = np.abs(edge - np.polyval(line, centre)) <= END_TOLERANCE_M
+    if on.mean() < END_STRAIGHT_SHARE or abs(line[0]) > END_MAX_SLOPE:
+        return out
+    standing = u[near] - np.polyval(line, v[near])
+    if standing.max() < min_out:
+        return out
+    out[near[standing > END_MARGIN_M]] = True
+    return out
+
+
+def end_bumps(local: FloatArray, min_out: float) -> BoolArray:
+    """The points (in the canonical frame) that stand out of the object's straight ends along
+    u: a bumpy texture's half-spheres on an end face, or over its edge from the top.
+
+    The models place a boundary that has no geometric cue (a sponge's layers) from the
+    object's extents, and a bump 3.5 mm out of an end moves them.  At each end, each 5 mm
+    bin across v gives its outermost point; where a line through all but a few of those
+    (:data:`END_STRAIGHT_SHARE`) shows a straight end, and the farthest point stands
+    ``min_out`` or more beyond it, the points over :data:`END_MARGIN_M` beyond it are bumps.
+    Only a box-like footprint's ends are looked at (:data:`END_MIN_FILL`); a round end (a
+    cup's rim), a thin object's end (too few bins) and a straight end with nothing on it are
+    left whole."""
+    u, v = local[:, 0], local[:, 1]
+    if footprint_fill(local[:, :2]) < END_MIN_FILL:
+        return np.zeros(len(local), bool)
+    return _beyond_straight_edge(u, v, min_out) | _beyond_straight_edge(-u, v, min_out)
+
+
+def footprint_fill(uv: FloatArray) -> float:
+    """The share of the footprint's axis-aligned rectangle (in the canonical frame: the
+    minimum-area one) that the points' convex hull fills: about 1 for a box, pi/4 for a
+    disc; 0 for points in a line or fewer than three."""
+    try:
+        area = float(ConvexHull(uv).volume)
+    except (QhullError, ValueError):
+        return 0.0
+    box = float(np.prod(np.ptp(uv, axis=0)))
+    return area / box if box > 0 else 0.0
+
+
 def _sq_dist(a: FloatArray, b: FloatArray) -> FloatArray:
     """Squared distances between the points (last axis) of two broadcastable arrays, summed
     coordinate by coordinate (numpy reduces a short last axis slowly; the sums are the same)."""
@@ -673,6 +757,12 @@ def decompose(
     graph = _graph(points, normals, config.knn, config.delta, (dist, nbr))
     z0 = float(points[:, 2].min()) if support_z is None else support_z
     frame = canonical_frame(points, z0)
+    extent = None
+    if config.trim_end_bumps:
+        bumps = end_bumps(_local(points, frame), config.end_bump_min_m)
+        if bumps.any():  # refit the frame without them; its ends are then found again
+            frame = canonical_frame(points[~bumps], z0)
+            extent = ~end_bumps(_local(points, frame), config.end_bump_min_m)
     patch = np.zeros(len(points), np.int64)
     grow = np.array([len(points) > config.n_seeds])
     k = config.n_seeds
@@ -688,7 +778,7 @@ def decompose(
             & (count >= 2 * config.min_patch_points)
         )
         k = 2
-    return Decomposition(points, normals, patch, frame)
+    return Decomposition(points, normals, patch, frame, extent)
 
 
 # -- features -------------------------------------------------------------------------------
@@ -715,9 +805,9 @@ class ShapeContext:
 
 
 def shape_context(dec: Decomposition) -> ShapeContext:
-    m = dec.frame
-    local = (dec.points - m[:3, 3]) @ m[:3, :3]
-    lo, hi = local.min(axis=0), local.max(axis=0)
+    local = _local(dec.points, dec.frame)
+    kept = local if dec.extent is None or not dec.extent.any() else local[dec.extent]
+    lo, hi = kept.min(axis=0), kept.max(axis=0)
     ext = np.maximum(hi - lo, 1e-3)
     radial = row_norms(local[:, :2])
     bins = np.clip(((local[:, 0] - lo[0]) / ext[0] * 10).astype(np.int64), 0, 9)
@@ -728,12 +818,12 @@ def shape_context(dec: Decomposition) -> ShapeContext:
     filled = np.isfinite(h_hi)
     return ShapeContext(
         local=local,
-        normals=dec.normals @ m[:3, :3],
+        normals=dec.normals @ dec.frame[:3, :3],
         lo=lo,
         ext=ext,
         half_u=max(abs(lo[0]), abs(hi[0]), 1e-3),
         half_v=max(abs(lo[1]), abs(hi[1]), 1e-3),
-        height=max(hi[2], 1e-3),
+        height=max(float(local[:, 2].max()), 1e-3),
         radial=radial,
         rmax=max(float(radial.max()), 1e-3),
         bins=bins,

@@ -86,6 +86,9 @@ class TrainPerceptionConfig:
     context_instances: int = 40  # instances per class for it (seeds 200..: not the refiner's)
     context_rounds: int = 200  # context model: boosting rounds (31-leaf trees, one a region)
     context_depth: int = 10  # context model: the trees' largest depth
+    trim_end_bumps: bool = False  # region models: their features with the end bumps left out
+    # of the extents, as `regions.trim_end_bumps` does at run time (the shipped models were
+    # trained without: false writes them again)
     n_episodes: int = 1500  # CNN: scene episodes (one new object instance each)
     views: int = 2  # CNN: head-camera views per episode (rest posture, then jittered)
     test_episodes: int = 210  # CNN: held-out episodes (unseen instances), one view each
@@ -146,6 +149,7 @@ class TrainPerception:
         )
 
         c = self.config
+        features = PatchesConfig(trim_end_bumps=c.trim_end_bumps)
         if c.context and c.refine_instances > 100:
             raise ConfigError(
                 f"task.refine_instances={c.refine_instances}: the refiner's instance seeds "
@@ -166,6 +170,7 @@ class TrainPerception:
                 res = train_region_svm(
                     n_instances=c.region_instances,
                     seed=c.seed,
+                    config=features,
                     progress=lambda i, n: bar.update(t, completed=i, total=n, info=""),
                 )
                 save_region_svm(
@@ -189,6 +194,7 @@ class TrainPerception:
                     seed=100 + c.seed,
                     max_points=c.refine_points,
                     members=c.refine_members,
+                    config=features,
                     progress=lambda i, n: bar.update(t, completed=i, total=n, info=""),
                 )
                 meta = _point_model_card(
@@ -212,6 +218,7 @@ class TrainPerception:
                     seed=200 + c.seed,
                     rounds=c.context_rounds,
                     max_depth=c.context_depth,
+                    config=features,
                     progress=lambda i, n: bar.update(t, completed=i, total=n, info=""),
                 )
                 meta = {

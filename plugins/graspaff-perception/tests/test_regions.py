@@ -21,8 +21,10 @@ from graspaff_perception.patches import (
     canonical_frame,
     clean_components,
     decompose,
+    end_bumps,
     fill_islands,
     footprint_axes,
+    footprint_fill,
     join_mixed_pixels,
     mixed_pixels,
     object_groups,
@@ -240,6 +242,93 @@ def test_the_canonical_frame_follows_a_box_seen_unevenly() -> None:
     for degenerate in (np.array([[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]]), np.zeros((2, 2))):
         axis, _ = footprint_axes(degenerate)  # a line, too few points: the principal axis
         assert np.isclose(np.linalg.norm(axis), 1.0)
+
+
+def _block_faces(length: float = 0.10, width: float = 0.07, height: float = 0.035) -> np.ndarray:
+    """A block's top face and its +u end face as the head camera samples them (a 2.5 mm grid),
+    centred on the origin along u and v, standing on h = 0."""
+    s = 0.0025
+    along = np.arange(-length / 2, length / 2 + 1e-9, s)
+    across = np.arange(-width / 2, width / 2 + 1e-9, s)
+    u, v = np.meshgrid(along, across)
+    top = np.column_stack([u.ravel(), v.ravel(), np.full(u.size, height)])
+    v, h = np.meshgrid(across, np.arange(0, height, s))
+    end = np.column_stack([np.full(v.size, length / 2), v.ravel(), h.ravel()])
+    return np.vstack([top, end])
+
+
+def _bump(centre: np.ndarray, axis: int, r: float = 0.003) -> np.ndarray:
+    """A half-sphere of radius r on a face whose outward normal is +``axis``."""
+    a, b = np.meshgrid(np.linspace(-r, r, 9), np.linspace(-r, r, 9))
+    inside = a**2 + b**2 < r**2
+    out = np.zeros((int(inside.sum()), 3))
+    others = [k for k in range(3) if k != axis]
+    out[:, others[0]], out[:, others[1]] = a[inside], b[inside]
+    out[:, axis] = np.sqrt(r**2 - a[inside] ** 2 - b[inside] ** 2)
+    return out + centre
+
+
+def test_end_bumps_are_the_points_standing_out_of_a_straight_end() -> None:
+    """Two bumps on a block's end face and one on its top at the far end's edge: their points
+    more than half a millimetre out of the ends are flagged, nothing else; a block without
+    bumps, one whose bumps stand out less than ``min_out``, a round end and a thin object's
+    end are left whole."""
+    block = _block_faces()
+    bumps = np.vstack(
+        [
+            _bump(np.array([0.05, 0.01, 0.02]), 0),
+            _bump(np.array([0.05, -0.025, 0.008]), 0),
+            _bump(np.array([-0.0499, 0.0, 0.035]), 2),
+        ]
+    )
+    got = end_bumps(np.vstack([block, bumps]), 0.002)
+    assert not got[: len(block)].any()
+    standing = np.maximum(bumps[:, 0] - 0.05, -0.05 - bumps[:, 0])
+    np.testing.assert_array_equal(got[len(block) :], standing > 0.0005)
+    assert got[-len(_bump(np.zeros(3), 2)) :].any()  # the top's bump over the edge too
+    assert not end_bumps(block, 0.002).any()
+    low = _bump(np.array([0.05, 0.01, 0.02]), 0, r=0.0015)
+    assert not end_bumps(np.vstack([block, low]), 0.002).any()
+    a = np.linspace(-np.pi / 2, np.pi / 2, 200)  # a round end: a disc's top, to its rim
+    r = np.sqrt(np.linspace(0, 1, 20))[:, None] * 0.04
+    disc = np.column_stack(
+        [(r * np.cos(a)).ravel(), (r * np.sin(a)).ravel(), np.full(r.size * a.size, 0.03)]
+    )
+    assert not end_bumps(np.vstack([disc, _bump(np.array([0.04, 0.0, 0.02]), 0)]), 0.002).any()
+    thin = np.vstack([_block_faces(width=0.012), _bump(np.array([0.05, 0.0, 0.02]), 0)])
+    assert not end_bumps(thin, 0.002).any()
+    curved = _block_faces()  # a box-like footprint whose +u end bulges 6 mm: not straight
+    curved[:, 0] += np.where(curved[:, 0] > 0, 0.0063 - 0.1 + np.sqrt(0.01 - curved[:, 1] ** 2), 0)
+    assert footprint_fill(curved[:, :2]) > 0.9
+    assert not end_bumps(np.vstack([curved, _bump(np.array([0.056, 0.0, 0.02]), 0)]), 0.002).any()
+
+
+def test_footprint_fill_tells_a_box_from_round_objects() -> None:
+    np.testing.assert_allclose(footprint_fill(_block_faces()[:, :2]), 1.0, atol=1e-9)
+    a = np.linspace(0, 2 * np.pi, 400)
+    np.testing.assert_allclose(
+        footprint_fill(np.column_stack([np.cos(a), np.sin(a)])), np.pi / 4, atol=1e-3
+    )
+    assert footprint_fill(np.array([[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]])) == 0.0
+
+
+def test_the_extents_leave_the_end_bumps_out() -> None:
+    """A 10 cm block with two bumps on an end: its length along u is the block's with
+    ``trim_end_bumps`` (the frame refitted without them), the bumps' 10.3 cm without."""
+    block = np.vstack(
+        [
+            _block_faces(),
+            _bump(np.array([0.05, 0.01, 0.02]), 0),
+            _bump(np.array([0.05, -0.025, 0.008]), 0),
+        ]
+    )
+    eye = np.array([0.5, 0.0, 0.5])
+    trimmed = decompose(block, eye, PatchesConfig(), support_z=0.0)
+    assert trimmed.extent is not None and (~trimmed.extent).sum() > 20
+    np.testing.assert_allclose(trimmed.context.ext[0], 0.10, atol=5e-4)
+    whole = decompose(block, eye, PatchesConfig(trim_end_bumps=False), support_z=0.0)
+    assert whole.extent is None
+    np.testing.assert_allclose(whole.context.ext[0], 0.103, atol=5e-4)
 
 
 def test_the_taller_end_is_read_from_the_end_tops() -> None:

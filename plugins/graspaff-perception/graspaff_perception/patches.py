@@ -552,9 +552,9 @@ def end_bumps(local: FloatArray, min_out: float) -> BoolArray:
     Only a box-like footprint's ends are looked at (:data:`END_MIN_FILL`); a round end (a
     cup's rim), a thin object's end (too few bins) and a straight end with nothing on it are
     left whole."""
-    u, v = local[:, 0], local[:, 1]
     if footprint_fill(local[:, :2]) < END_MIN_FILL:
         return np.zeros(len(local), bool)
+    u, v = local[:, 0], local[:, 1]
     return _beyond_straight_edge(u, v, min_out) | _beyond_straight_edge(-u, v, min_out)
 
 
@@ -806,7 +806,7 @@ class ShapeContext:
 
 def shape_context(dec: Decomposition) -> ShapeContext:
     local = _local(dec.points, dec.frame)
-    kept = local if dec.extent is None or not dec.extent.any() else local[dec.extent]
+    kept = local if dec.extent is None else local[dec.extent]  # bumps lie near an end only
     lo, hi = kept.min(axis=0), kept.max(axis=0)
     ext = np.maximum(hi - lo, 1e-3)
     radial = row_norms(local[:, :2])
@@ -909,12 +909,7 @@ def point_features(
     else:
         if nearest is None:
             _, nearest = cKDTree(dec.points).query(points, k=1)
-        m = dec.frame
-        local, nloc, patch = (
-            (points - m[:3, 3]) @ m[:3, :3],
-            sc.normals[nearest],
-            dec.patch[nearest],
-        )
+        local, nloc, patch = _local(points, dec.frame), sc.normals[nearest], dec.patch[nearest]
     radial = row_norms(local[:, :2])
     rdir = local[:, :2] / np.maximum(radial, 1e-9)[:, None]
     ext = sc.ext

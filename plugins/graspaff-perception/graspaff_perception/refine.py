@@ -44,6 +44,9 @@ from graspaff_perception.svm import atomic_write_bytes
 #: which :func:`context_features` averages the refiner's probabilities.
 CONTEXT_WINDOWS_PX = (1, 3)
 CONTEXT_NEIGHBOURS = 8
+#: :meth:`PointTrees.leaves` sets aside the (row, tree) pairs at their leaves every this many
+#: levels (each setting aside costs about what a level does).
+TREE_COMPACT_LEVELS = 2
 
 
 def n_context_features(n_classes: int) -> int:
@@ -307,6 +310,7 @@ class PointTrees:
     _children: npt.NDArray[np.int32] = field(init=False, repr=False, compare=False)
     _feature: npt.NDArray[np.int32] = field(init=False, repr=False, compare=False)
     _roots: npt.NDArray[np.int32] = field(init=False, repr=False, compare=False)
+    _inner: npt.NDArray[np.bool_] = field(init=False, repr=False, compare=False)
     _class_trees: tuple[npt.NDArray[np.int64], ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -329,6 +333,8 @@ class PointTrees:
         object.__setattr__(self, "_children", children.ravel())
         object.__setattr__(self, "_feature", self.feature.ravel().astype(np.int32))
         object.__setattr__(self, "_roots", root.ravel())
+        own = np.arange(width)
+        object.__setattr__(self, "_inner", ((self.left != own) | (self.right != own)).ravel())
         object.__setattr__(self, "_class_trees", class_trees)
 
     @property
@@ -343,23 +349,44 @@ class PointTrees:
         x = np.asarray(x, dtype=np.float64)
         if len(x) > chunk:
             return np.vstack([self.logits(x[i : i + chunk]) for i in range(0, len(x), chunk)])
-        n = len(x)
-        node = np.broadcast_to(self._roots, (n, len(self._roots))).copy()
-        rows = (np.arange(n, dtype=np.int32) * self.n_inputs)[:, None]
-        feature, threshold, xs = self._feature, self.threshold.ravel(), x.ravel()
-        missing = self.missing_left.ravel() if np.isnan(xs).any() else None
-        for _ in range(self.depth):
-            v = xs[rows + feature[node]]
-            go_left = v <= threshold[node]
-            if missing is not None:
-                go_left |= np.isnan(v) & missing[node]
-            node = self._children[2 * node + go_left]
-        leaf = self.value.ravel()[node]
+        leaf = self.value.ravel()[self.leaves(x)].reshape(len(x), len(self._roots))
         out: FloatArray = (
             np.column_stack([leaf[:, trees].sum(axis=1) for trees in self._class_trees])
             + self.baseline
         )
         return out
+
+    def leaves(self, x: FloatArray) -> npt.NDArray[np.int32]:
+        """The flat node index of the leaf that each row reaches in each tree (row r's in
+        tree t at ``r * T + t``).  The (row, tree) pairs are walked down a level at a time;
+        every :data:`TREE_COMPACT_LEVELS` levels the pairs that have reached their leaf are
+        set aside (a fifth after one level, two fifths after two, four fifths after six on
+        the shipped context model), so the deeper levels move only the rest."""
+        n, n_trees = len(x), len(self._roots)
+        xs = np.ascontiguousarray(x, dtype=np.float64).ravel()
+        feature, threshold = self._feature, self.threshold.ravel()
+        missing = self.missing_left.ravel() if np.isnan(xs).any() else None
+        node = np.tile(self._roots, n)
+        row = np.repeat(np.arange(n, dtype=np.int32) * self.n_inputs, n_trees)
+        leaf: npt.NDArray[np.int32] | None = None  # every pair's node, once some are set aside
+        where = np.arange(n * n_trees)  # the pairs that ``node`` holds
+        for level in range(1, self.depth + 1):
+            v = xs[row + feature[node]]
+            go_left = v <= threshold[node]
+            if missing is not None:
+                go_left |= np.isnan(v) & missing[node]
+            node = self._children[2 * node + go_left]
+            if level % TREE_COMPACT_LEVELS == 0 and level < self.depth:
+                if leaf is None:
+                    leaf = node.copy()
+                else:
+                    leaf[where] = node
+                inner = np.flatnonzero(self._inner[node])
+                node, row, where = node[inner], row[inner], where[inner]
+        if leaf is None:
+            return node
+        leaf[where] = node
+        return leaf
 
     def probabilities(self, x: FloatArray) -> FloatArray:
         """Softmax over the classes (columns in ``classes`` order)."""

@@ -98,6 +98,35 @@ def test_numpy_trees_give_scikit_learns_probabilities_and_round_trip(tmp_path) -
         dataclasses.replace(trees, value=trees.value[:, :-1])
 
 
+def test_the_trees_leaves_are_those_of_a_walk_down_each_tree_alone() -> None:
+    """The level-by-level walk, which sets aside the pairs already at a leaf, against the
+    plain walk: one row and one tree at a time, node by node to a leaf."""
+    rng = np.random.default_rng(11)
+    x = rng.normal(0, 1, (1500, 5))
+    y = 1 + (x[:, 0] * x[:, 1] > 0) + (np.sin(3 * x[:, 2]) > x[:, 3])
+    trees = fit_point_trees(x, y, rounds=6, max_depth=7, seed=3)
+    assert trees.depth >= 5  # deep enough for pairs to be set aside more than once
+    test = rng.normal(0, 1.3, (57, 5))
+    test[::5, 1] = np.nan
+    width = trees.feature.shape[1]
+    expected = np.empty((len(test), len(trees.feature)), np.int64)
+    for r, row in enumerate(test):
+        for t in range(len(trees.feature)):
+            k = 0
+            while trees.left[t, k] != k or trees.right[t, k] != k:
+                value = row[trees.feature[t, k]]
+                left = (
+                    trees.missing_left[t, k]
+                    if np.isnan(value)
+                    else (value <= trees.threshold[t, k])
+                )
+                k = trees.left[t, k] if left else trees.right[t, k]
+            expected[r, t] = t * width + k
+    np.testing.assert_array_equal(trees.leaves(test).reshape(expected.shape), expected)
+    np.testing.assert_array_equal(trees.leaves(test[:1]), expected[0])
+    assert trees.leaves(test[:0]).shape == (0,) and trees.logits(test[:0]).shape == (0, 3)
+
+
 def test_fitted_trees_learn_a_sharp_threshold_and_are_deterministic() -> None:
     """What the context model is for: a region boundary at an exact value of a feature."""
     rng = np.random.default_rng(9)

@@ -362,8 +362,11 @@ class PointTrees:
         every :data:`TREE_COMPACT_LEVELS` levels the pairs that have reached their leaf are
         set aside (a fifth after one level, two fifths after two, four fifths after six on
         the shipped context model), so the deeper levels move only the rest."""
+        x = np.asarray(x, dtype=np.float64)
+        if x.ndim != 2 or x.shape[1] != self.n_inputs:
+            raise ValueError(f"trees read rows of {self.n_inputs} inputs, got shape {x.shape}")
         n, n_trees = len(x), len(self._roots)
-        xs = np.ascontiguousarray(x, dtype=np.float64).ravel()
+        xs = np.ascontiguousarray(x).ravel()
         feature, threshold = self._feature, self.threshold.ravel()
         missing = self.missing_left.ravel() if np.isnan(xs).any() else None
         node = np.tile(self._roots, n)

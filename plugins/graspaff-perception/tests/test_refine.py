@@ -125,6 +125,8 @@ def test_the_trees_leaves_are_those_of_a_walk_down_each_tree_alone() -> None:
     np.testing.assert_array_equal(trees.leaves(test).reshape(expected.shape), expected)
     np.testing.assert_array_equal(trees.leaves(test[:1]), expected[0])
     assert trees.leaves(test[:0]).shape == (0,) and trees.logits(test[:0]).shape == (0, 3)
+    with pytest.raises(ValueError, match="rows of 5 inputs, got shape"):
+        trees.leaves(test[:, :4])
 
 
 def test_fitted_trees_learn_a_sharp_threshold_and_are_deterministic() -> None:

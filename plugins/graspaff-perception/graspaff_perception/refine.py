@@ -371,7 +371,7 @@ class PointTrees:
         missing = self.missing_left.ravel() if np.isnan(xs).any() else None
         node = np.tile(self._roots, n)
         row = np.repeat(np.arange(n, dtype=np.int32) * self.n_inputs, n_trees)
-        leaf: npt.NDArray[np.int32] | None = None  # every pair's node, once some are set aside
+        leaf = np.empty(n * n_trees, np.int32)  # every pair's node when last set down
         where = np.arange(n * n_trees)  # the pairs that ``node`` holds
         for level in range(1, self.depth + 1):
             v = xs[row + feature[node]]
@@ -380,14 +380,9 @@ class PointTrees:
                 go_left |= np.isnan(v) & missing[node]
             node = self._children[2 * node + go_left]
             if level % TREE_COMPACT_LEVELS == 0 and level < self.depth:
-                if leaf is None:
-                    leaf = node.copy()
-                else:
-                    leaf[where] = node
+                leaf[where] = node
                 inner = np.flatnonzero(self._inner[node])
                 node, row, where = node[inner], row[inner], where[inner]
-        if leaf is None:
-            return node
         leaf[where] = node
         return leaf
 

@@ -934,6 +934,30 @@ def point_features(
     return np.hstack([own, patch_scores[patch]])
 
 
+N_POINT_DISTANCES = 3
+
+
+def point_distances(dec: Decomposition, points: FloatArray) -> FloatArray:
+    """Per point, in metres (``N_POINT_DISTANCES`` columns): how far it lies from the
+    decomposition's two ends along u and below its top.  :func:`point_features` gives these
+    as fractions of the object's extents; the context model reads both, since where a band
+    such as a book's spine or a box's base ends is a distance more than a fraction."""
+    sc = dec.context
+    local = _local(points, dec.frame)
+    return np.column_stack(
+        [local[:, 0] - sc.lo[0], sc.lo[0] + sc.ext[0] - local[:, 0], sc.height - local[:, 2]]
+    )
+
+
+def context_inputs(
+    dec: Decomposition, points: FloatArray, refiner_inputs: FloatArray, context: FloatArray
+) -> FloatArray:
+    """The context model's inputs for ``points``: the refiner's (from :func:`point_features`),
+    the points' distances (:func:`point_distances`), then their context features
+    (:func:`~graspaff_perception.refine.context_features`)."""
+    return np.hstack([refiner_inputs, point_distances(dec, points), context])
+
+
 # -- the stage ------------------------------------------------------------------------------
 
 
@@ -1046,8 +1070,9 @@ class Patches:
             PointTrees,
             context_path,
             f"region context model{where}",
-            refiner.n_features + n_context,
-            f"the refiner's {refiner.n_features} inputs + {n_context} context features",
+            refiner.n_features + N_POINT_DISTANCES + n_context,
+            f"the refiner's {refiner.n_features} inputs + {N_POINT_DISTANCES} distances + "
+            f"{n_context} context features",
             "regions.context",
         )
         if context is None:
@@ -1183,9 +1208,10 @@ class Patches:
         unsure = unsure_points(prob, ctx, self.config.context_below)
         if unsure.any():
             reread = []
-            for (models, *_), x in zip(read, xs, strict=True):
+            for (models, d, *_), x in zip(read, xs, strict=True):
                 assert models.context is not None
-                reread.append(models.context.probabilities(np.hstack([x[unsure], ctx[unsure]])))
+                inputs = context_inputs(d, pts[unsure], x[unsure], ctx[unsure])
+                reread.append(models.context.probabilities(inputs))
             mixed[unsure] = np.mean(reread, axis=0)
         labels = keep_regions(
             classes[np.argmax(prob, axis=1)],

@@ -73,9 +73,9 @@ def _progress(ctx: RunContext, description: str) -> Any:
 
 @dataclass
 class TrainPerceptionConfig:
-    regions: bool = True  # train the region SVM (false: keep the one in use)
+    regions: bool = True  # train the region SVM (false: keep the one in `keep_from`)
     refine: bool = True  # train the regions' point-wise refiner (on the SVM just trained, or
-    # the one in use)
+    # the one kept; false: keep the one in `keep_from`)
     cnn: bool = True  # train the CNN
     region_instances: int = 10  # instances per class for the SVM
     refine_instances: int = 60  # instances per class for the refiner (seeds 100..)
@@ -97,6 +97,8 @@ class TrainPerceptionConfig:
     seed: int = 0
     threads: int = 2
     output: str = ""  # folder for the models; empty: the package's models/ (shipped)
+    keep_from: str = ""  # folder of the SVM / refiner kept (task.regions / task.refine
+    # false); empty: the output folder (so, by default, the shipped first set)
 
 
 def _point_model_card(
@@ -128,7 +130,7 @@ class TrainPerception:
         import torch
 
         from graspaff_perception import cnn as cnn_mod
-        from graspaff_perception.patches import DEFAULT_REFINER, DEFAULT_SVM, PatchesConfig
+        from graspaff_perception.patches import PatchesConfig
         from graspaff_perception.refine import PointEnsemble
         from graspaff_perception.svm import RbfSvm
         from graspaff_perception.train_cnn import (
@@ -163,6 +165,17 @@ class TrainPerception:
             )
         torch.set_num_threads(c.threads)
         out = Path(c.output) if c.output else cnn_mod.MODEL_DIR
+        kept = Path(c.keep_from) if c.keep_from else out
+        needs = {
+            "regions_svm.npz": (c.refine or c.context) and not c.regions,
+            "regions_refine.npz": c.context and not c.refine,
+        }
+        for name, needed in needs.items():
+            if needed and not (kept / name).is_file():
+                raise ConfigError(
+                    f"task.keep_from: no {name} in {kept} to keep (the stage it comes from "
+                    f"is not retrained); name a folder holding one, or retrain it"
+                )
         result: dict[str, Any] = {"output": str(out)}
         with _progress(ctx, "train_perception") as bar:
             if c.regions:
@@ -183,7 +196,7 @@ class TrainPerception:
                     "n_patches": res.n_patches,
                     "train_accuracy": res.train_accuracy,
                 }
-            svm_path = out / "regions_svm.npz" if c.regions else DEFAULT_SVM
+            svm_path = (out if c.regions else kept) / "regions_svm.npz"
             if c.refine or c.context:
                 svm, _ = RbfSvm.load(svm_path)
             if c.refine:
@@ -207,8 +220,8 @@ class TrainPerception:
                 )
                 ref.model.save(out / "regions_refine.npz", meta)
                 result["refine"] = meta
-            if c.context:  # on the refiner just trained, else the shipped one
-                refiner_path = out / "regions_refine.npz" if c.refine else DEFAULT_REFINER
+            if c.context:  # on the refiner just trained, else the one kept
+                refiner_path = (out if c.refine else kept) / "regions_refine.npz"
                 refiner = ref.model if c.refine else PointEnsemble.load(refiner_path)[0]
                 t = bar.add_task("region context model: render + points", total=None, info="")
                 got = train_region_context(

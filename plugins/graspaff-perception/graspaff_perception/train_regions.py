@@ -37,6 +37,7 @@ from graspaff_perception.patches import (
     Patches,
     PatchesConfig,
     Target,
+    context_inputs,
     decompose,
     downsample,
     patch_features,
@@ -119,8 +120,8 @@ def point_dataset(
     """Features and ground-truth region of (at most ``per_view``, a random subset of) the
     full-resolution target points of one view, as the refiner sees them at run time, or with
     ``refiner`` as the context model sees them: of those, the ones the refiner is unsure of
-    (``config.context_below``), with its inputs, then the context features of its
-    probabilities on all the view's points."""
+    (``config.context_below``), with the inputs that :func:`context_inputs` lays out (the
+    context features from its probabilities on all the view's points)."""
     got = _decomposed_view(lf, config)
     if got is None:
         return None
@@ -135,7 +136,7 @@ def point_dataset(
         prob = refiner.probabilities(x)
         ctx = context_features(target.points, target.pixels, prob)
         idx = idx[unsure_points(prob[idx], ctx[idx], config.context_below)]
-        x = np.hstack([x, ctx])[idx]
+        x = context_inputs(dec, target.points[idx], x[idx], ctx[idx])
     y = truth[idx]
     return x[y > 0], y[y > 0]
 

@@ -2,7 +2,14 @@ import dataclasses
 
 import numpy as np
 import pytest
-from graspaff_perception.patches import N_POINT_FEATURES, Decomposition, point_features
+from graspaff_perception.patches import (
+    N_POINT_DISTANCES,
+    N_POINT_FEATURES,
+    Decomposition,
+    context_inputs,
+    point_distances,
+    point_features,
+)
 from graspaff_perception.refine import (
     PointEnsemble,
     PointMlp,
@@ -178,6 +185,37 @@ def test_point_features_follow_the_canonical_frame() -> None:
     np.testing.assert_array_equal(x[:, N_POINT_FEATURES:], scores[patch])  # the patch's scores
     np.testing.assert_allclose(x[:, 5], 1.0)  # normal's up component
     np.testing.assert_allclose(x[:, 2], pts[:, 1] / np.abs(pts[:, 1]).max())  # signed across
+
+
+def test_point_distances_are_metres_to_the_ends_and_the_top_in_the_canonical_frame() -> None:
+    """A 10 x 4 x 6 cm box whose canonical frame is turned 90 degrees about the vertical and
+    set on a table 0.7 m up at (0.4, 0.1): the distances are measured in that frame, in
+    metres, and stay so whatever the object's size (the fractions do not)."""
+    rng = np.random.default_rng(5)
+    own = rng.uniform([-0.05, -0.02, 0.0], [0.05, 0.02, 0.06], (300, 3))
+    own[:2] = [[-0.05, 0.0, 0.06], [0.05, 0.0, 0.0]]  # the box's ends and top are sampled
+    frame = np.eye(4)
+    frame[:3, :3] = [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]  # u along world y
+    frame[:3, 3] = [0.4, 0.1, 0.7]
+    world = own @ frame[:3, :3].T + frame[:3, 3]
+    dec = Decomposition(world, np.tile([0.0, 0.0, 1.0], (300, 1)), np.zeros(300, np.int64), frame)
+    probe = np.array([[0.4, 0.1 - 0.03, 0.7 + 0.01], [0.4 + 0.01, 0.1 + 0.05, 0.7 + 0.06]])
+    got = point_distances(dec, probe)
+    assert got.shape == (2, N_POINT_DISTANCES)
+    # 2 cm from the -u end, 8 cm from the +u end, 5 cm below the top; then at the +u end's top
+    np.testing.assert_allclose(got, [[0.02, 0.08, 0.05], [0.10, 0.0, 0.0]], atol=1e-12)
+    twice = frame.copy()  # the same box twice the size: twice the distances, same fractions
+    twice[:3, 3] *= 2
+    big = Decomposition(world * 2, dec.normals, dec.patch, twice)
+    scores = np.zeros((1, 3))
+    np.testing.assert_allclose(point_distances(big, world * 2), 2 * point_distances(dec, world))
+    np.testing.assert_allclose(
+        point_features(big, scores, world * 2)[:, 1], point_features(dec, scores, world)[:, 1]
+    )
+    ctx = rng.normal(size=(2, 5))
+    x = point_features(dec, scores, probe)
+    inputs = context_inputs(dec, probe, x, ctx)  # the refiner's, the distances, the context
+    np.testing.assert_array_equal(inputs, np.hstack([x, got, ctx]))
 
 
 def test_full_resolution_points_take_their_nearest_down_sampled_point() -> None:

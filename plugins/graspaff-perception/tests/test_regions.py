@@ -613,17 +613,17 @@ def test_context_model_is_optional_and_an_unusable_one_is_named(tmp_path) -> Non
     assert isinstance(got, NoResult) and got.reason == "no model"
     assert "context model" in got.detail and "regions.context=false" in got.detail
     rng = np.random.default_rng(0)
-    other = tmp_path / "other.npz"  # fitted on the refiner's 19 inputs only: 35 expected
+    other = tmp_path / "other.npz"  # fitted on the refiner's 19 inputs only: 38 expected
     fit_point_trees(rng.normal(size=(60, 19)), np.repeat([1, 2, 3], 20), rounds=2).save(other)
     got = Patches(PatchesConfig(context_model=str(other)))(box_scene_frame())
-    assert isinstance(got, NoResult) and "takes 19 features, expected 35" in got.detail
+    assert isinstance(got, NoResult) and "takes 19 features, expected 38" in got.detail
     two = tmp_path / "two.npz"  # the right width, but regions 1 and 2 only
-    fit_point_trees(rng.normal(size=(60, 35)), np.repeat([1, 2], 30), rounds=2).save(two)
+    fit_point_trees(rng.normal(size=(60, 38)), np.repeat([1, 2], 30), rounds=2).save(two)
     got = Patches(PatchesConfig(context_model=str(two)))(box_scene_frame())
     assert isinstance(got, NoResult) and got.reason == "no model"
     assert "gives regions [1, 2], the refiner [1, 2, 3]" in got.detail
     mlp = tmp_path / "mlp.npz"  # a perceptron file where trees are expected
-    small = fit_point_mlp(rng.normal(size=(60, 35)), np.repeat([1, 2, 3], 20), (4,), max_iter=5)
+    small = fit_point_mlp(rng.normal(size=(60, 38)), np.repeat([1, 2, 3], 20), (4,), max_iter=5)
     PointEnsemble((small,)).save(mlp)
     got = Patches(PatchesConfig(context_model=str(mlp)))(box_scene_frame())
     assert isinstance(got, NoResult) and "unreadable region context model" in got.detail

@@ -49,7 +49,12 @@ def test_scene_frames_labels_and_stages(renderer) -> None:
 
 
 def test_the_context_model_is_trained_on_what_it_sees_at_run_time(renderer) -> None:
-    from graspaff_perception.patches import Patches, PatchesConfig
+    from graspaff_perception.patches import (
+        N_POINT_DISTANCES,
+        Patches,
+        PatchesConfig,
+        point_distances,
+    )
     from graspaff_perception.refine import context_features, unsure_points
     from graspaff_perception.train_regions import point_dataset
 
@@ -75,9 +80,12 @@ def test_the_context_model_is_trained_on_what_it_sees_at_run_time(renderer) -> N
     ctx = context_features(info["points"], info["pixels"], prob)
     unsure = unsure_points(prob, ctx, config.context_below)[order]
     assert 0 < unsure.sum() < n
-    np.testing.assert_array_equal(x[:, : stage.refiner.n_features], every[0][unsure])
+    k = stage.refiner.n_features
+    np.testing.assert_array_equal(x[:, :k], every[0][unsure])
+    distances = point_distances(info["decomposition"], info["points"][order][unsure])
+    np.testing.assert_array_equal(x[:, k : k + N_POINT_DISTANCES], distances)
     # (float32 layers: a batch of other points moves the last digits)
-    np.testing.assert_allclose(x[:, stage.refiner.n_features :], ctx[order][unsure], atol=1e-6)
+    np.testing.assert_allclose(x[:, k + N_POINT_DISTANCES :], ctx[order][unsure], atol=1e-6)
     np.testing.assert_array_equal(y, truth[unsure])
     # where the run re-read them, its labels are the context model's (no region was lost)
     labels = stage.context.predict(x)

@@ -104,6 +104,21 @@ def test_train_refuses_a_new_svm_under_the_refiner_in_use(tmp_path: Path) -> Non
         run(["task=train_perception", "task.refine=false", "task.cnn=false"], tmp_path)
 
 
+def test_train_names_the_kept_models_that_are_missing(tmp_path: Path) -> None:
+    from graspaff.registry import ConfigError
+
+    (tmp_path / "set").mkdir()
+    (tmp_path / "set" / "regions_svm.npz").write_bytes(b"")
+    context_alone = ["task=train_perception", "task.regions=false", "task.refine=false"]
+    with pytest.raises(ConfigError, match=r"task\.keep_from: no regions_refine\.npz in .*set"):
+        run([*context_alone, "task.cnn=false", f"task.keep_from={tmp_path / 'set'}"], tmp_path)
+    with pytest.raises(ConfigError, match=r"no regions_svm\.npz in .*models"):
+        run(
+            ["task=train_perception", "task.regions=false", f"task.output={tmp_path}/models"],
+            tmp_path,
+        )
+
+
 @pytest.mark.slow
 def test_the_training_command_twice_gives_the_same_models(tmp_path: Path, monkeypatch) -> None:
     """The training command is deterministic: every model it writes (the SVM, the refiner,

@@ -170,11 +170,12 @@ class TrainPerception:
             "regions_svm.npz": (c.refine or c.context) and not c.regions,
             "regions_refine.npz": c.context and not c.refine,
         }
+        where = "" if c.keep_from else " (task.keep_from is empty: the output folder)"
         for name, needed in needs.items():
             if needed and not (kept / name).is_file():
                 raise ConfigError(
-                    f"task.keep_from: no {name} in {kept} to keep (the stage it comes from "
-                    f"is not retrained); name a folder holding one, or retrain it"
+                    f"task.keep_from: no {name} in {kept}{where} to keep (the stage it comes "
+                    f"from is not retrained); name a folder holding one, or retrain it"
                 )
         result: dict[str, Any] = {"output": str(out)}
         with _progress(ctx, "train_perception") as bar:

@@ -8,6 +8,27 @@ import sys
 from graspaff.data import DatasetError, embedded_worlds, format_worlds, import_dataset, write_atomic
 
 
+def _count(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number of at least 1, got {text}")
+    return value
+
+
+def _seed(text: str) -> int:
+    value = int(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a seed of 0 or more, got {text}")
+    return value
+
+
+def _probability(text: str) -> float:
+    value = float(text)
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"expected a number from 0 to 1, got {text}")
+    return value
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="graspaff-data", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -15,12 +36,14 @@ def main(argv: list[str] | None = None) -> int:
         "import", help="check a dataset folder (or URL) and store it in the data home"
     )
     imp.add_argument("source", help="folder or URL holding data.txt, ... and SHA256SUMS")
-    imp.add_argument("--name", default="ardon2019")
+    imp.add_argument(
+        "--name", default="ardon2019", help="a plain identifier: the folder in the data home"
+    )
     emb = sub.add_parser("embedded", help="write the embedded catalogue's worlds as a pracmln .db")
     emb.add_argument("-o", "--output", required=True)
-    emb.add_argument("-n", type=int, default=1000)
-    emb.add_argument("--seed", type=int, default=0)
-    emb.add_argument("--noise", type=float, default=0.1)
+    emb.add_argument("-n", type=_count, default=1000, help="worlds to write (at least 1)")
+    emb.add_argument("--seed", type=_seed, default=0)
+    emb.add_argument("--noise", type=_probability, default=0.1, help="from 0 to 1")
     args = parser.parse_args(argv)
     try:
         if args.command == "import":
@@ -29,6 +52,9 @@ def main(argv: list[str] | None = None) -> int:
             write_atomic(args.output, format_worlds(embedded_worlds(args.n, args.seed, args.noise)))
     except DatasetError as exc:
         print(f"graspaff-data: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"graspaff-data: {exc.filename or ''}: {exc.strerror}", file=sys.stderr)
         return 2
     return 0
 

@@ -65,36 +65,70 @@ def test_generated_worlds_are_reproducible_and_in_vocabulary() -> None:
         )
 
 
-@pytest.mark.parametrize(
-    ("patch", "message"),
-    [
-        ("shape: cube", "class 'thing': field 'shape' has 'blob'"),
-        ("graspable: [1]", "graspable"),
-        ("color: red\n  graspable: [1]", "unknown field"),
-    ],
-)
-def test_malformed_catalogue_names_the_class_and_field(
-    tmp_path: Path, patch: str, message: str
-) -> None:
-    good = """thing:
+GOOD = """thing:
   shape: cube
   materials: [plastic]
   textures: [smooth]
   category: work_tool
-  locations: [office]
   size_m: [0.1, 0.1, 0.1]
   regions: {1: a, 2: b, 3: c}
   graspable: [1]
-  affordances: {to_stack: {region: 1}}
+  affordances: {to_stack: 1, to_hand_over: 2}
+  uses:
+    office: {to_stack: 0.7, to_hand_over: 0.3}
+    closet: {to_stack: 1.0}
   robot_test: false
 """
-    bad = {
-        "shape: cube": good.replace("shape: cube", "shape: blob"),
-        "graspable: [1]": good.replace("graspable: [1]", "graspable: [7]"),
-    }.get(patch, good.replace("graspable: [1]", patch))
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "message"),
+    [
+        ("shape: cube", "shape: blob", "class 'thing': field 'shape' has 'blob'"),
+        ("graspable: [1]", "graspable: [7]", "graspable"),
+        ("graspable: [1]", "color: red\n  graspable: [1]", "unknown field"),
+        ("to_hand_over: 2}", "to_hand_over: 5}", "'to_hand_over' has region 5"),
+        ("to_hand_over: 0.3", "to_hand_over: 0.2", r"uses.office: shares add up to 0.900"),
+        ("to_hand_over: 0.3", "to_hand_over: x", r"uses.office.to_hand_over: share 'x' is not"),
+        ("{to_stack: 1.0}", "{to_stack: 1.5}", r"uses.closet.to_stack: share 1.5 is outside"),
+        ("{to_stack: 1.0}", "{to_cut: 1.0}", r"uses.closet: 'to_cut' is not among"),
+        ("closet:", "garden:", r"uses.garden: unknown location"),
+        ("to_stack: 0.7, to_hand_over: 0.3", "to_stack: 1.0", r"\['to_hand_over'\] have no"),
+        ("  uses:", "  use:", "unknown field"),
+    ],
+)
+def test_malformed_catalogue_names_the_class_and_field(
+    tmp_path: Path, old: str, new: str, message: str
+) -> None:
     path = tmp_path / "cat.yaml"
-    path.write_text(bad)
+    assert old in GOOD
+    path.write_text(GOOD.replace(old, new))
     with pytest.raises(CatalogueError, match=message):
         load_catalogue(path)
-    path.write_text(good)
+    path.write_text(GOOD)
     assert list(load_catalogue(path)) == ["thing"]
+
+
+def test_expected_and_acceptable_tasks_come_from_the_shares(tmp_path: Path) -> None:
+    path = tmp_path / "cat.yaml"
+    path.write_text(GOOD)
+    thing = load_catalogue(path)["thing"]
+    assert thing.locations == ("office", "closet")
+    assert thing.expected_at("office") == ("to_stack",)
+    assert thing.acceptable_at("office") == ("to_stack", "to_hand_over")
+    assert thing.acceptable_at("closet") == ("to_stack",)
+    assert [a.name for a in thing.affordances_at("closet")] == ["to_stack"]
+    assert thing.region_of("to_hand_over") == 2 and thing.region_of("to_cut") is None
+    mug = load_catalogue()["mug"]
+    assert mug.expected_at("kitchen") == ("to_pour",)
+    assert mug.expected_at("office") == ("to_hand_over",)
+
+
+def test_worlds_draw_answers_by_the_shares() -> None:
+    cat = load_catalogue()
+    worlds = cat.generate_worlds(4000, np.random.default_rng(1), noise=0.0, classes=["mug"])
+    for location in ("kitchen", "office"):
+        at = [w.affordance for w in worlds if w.values["location"] == location]
+        for aff, share in cat["mug"].shares_at(location).items():
+            # binomial standard error at n ~ 1300 is <= 0.014: 4 s.e.
+            assert abs(at.count(aff) / len(at) - share) < 0.06, (location, aff)

@@ -46,6 +46,8 @@ AFFORDANCES: tuple[str, ...] = (
     "to_write",
 )
 REGIONS: tuple[int, ...] = (1, 2, 3)
+#: The smallest share of answers that makes an affordance an acceptable task at a location.
+ACCEPTABLE_SHARE = 0.2
 
 #: Scene config names (``+scene=dining_room``) and the dataset's location constants.
 SCENE_LOCATIONS: Mapping[str, str] = {
@@ -65,6 +67,8 @@ class CatalogueError(GraspaffError):
 
 @dataclass(frozen=True)
 class Affordance:
+    """An affordance of a class: the region that serves it and where people name it."""
+
     name: str
     region: int
     locations: tuple[str, ...]
@@ -84,11 +88,32 @@ class ObjectClass:
     regions: Mapping[int, str]
     graspable: tuple[int, ...]
     affordances: tuple[Affordance, ...]
+    uses: Mapping[str, Mapping[str, float]]
     robot_test: bool
 
     def affordances_at(self, location: str) -> tuple[Affordance, ...]:
-        """The affordances this class has where it is found at ``location``."""
+        """The affordances people name for this class at ``location`` (a share above 0)."""
         return tuple(a for a in self.affordances if location in a.locations)
+
+    def shares_at(self, location: str) -> Mapping[str, float]:
+        """{affordance: share of people naming it} at ``location`` (empty where not found)."""
+        return self.uses.get(location, {})
+
+    def expected_at(self, location: str) -> tuple[str, ...]:
+        """The expected task at ``location``: the affordance(s) with the largest share."""
+        shares = self.shares_at(location)
+        if not shares:
+            return ()
+        top = max(shares.values())
+        return tuple(a for a, s in shares.items() if s == top)
+
+    def acceptable_at(self, location: str, threshold: float = ACCEPTABLE_SHARE) -> tuple[str, ...]:
+        """The affordances with a share of at least ``threshold`` at ``location``."""
+        return tuple(a for a, s in self.shares_at(location).items() if s >= threshold)
+
+    def region_of(self, affordance: str) -> int | None:
+        """The region the catalogue gives for ``affordance``, None if the class lacks it."""
+        return next((a.region for a in self.affordances if a.name == affordance), None)
 
     def values(
         self, location: str, material: str | None = None, texture: str | None = None
@@ -134,7 +159,8 @@ class Catalogue(Mapping[str, ObjectClass]):
         classes: Sequence[str] | None = None,
     ) -> list[World]:
         """``n`` questionnaire-like worlds: a participant sees an instance of a class in one of
-        its locations and names one affordance it has there and the region that serves it.
+        its locations (uniformly) and names an affordance, drawn by the class's shares at that
+        location, and the region that serves it.
 
         With probability ``noise`` the answer is an annotator slip: another affordance of the
         same class, or a neighbouring region.  Reproducible from ``rng``.
@@ -144,8 +170,10 @@ class Catalogue(Mapping[str, ObjectClass]):
         for _ in range(n):
             c = self[names[rng.integers(len(names))]]
             location = c.locations[rng.integers(len(c.locations))]
-            options = c.affordances_at(location) or c.affordances
-            aff = options[rng.integers(len(options))]
+            shares = c.shares_at(location)
+            p = np.array(list(shares.values()))
+            aff_name = list(shares)[int(rng.choice(len(p), p=p / p.sum()))]
+            aff = next(a for a in c.affordances if a.name == aff_name)
             region = aff.region
             if rng.random() < noise:
                 if rng.random() < 0.5:
@@ -185,11 +213,11 @@ def _parse_class(source: str, name: str, spec: Any) -> ObjectClass:
         "materials",
         "textures",
         "category",
-        "locations",
         "size_m",
         "regions",
         "graspable",
         "affordances",
+        "uses",
         "robot_test",
     }
     if unknown := set(spec) - expected:
@@ -212,28 +240,33 @@ def _parse_class(source: str, name: str, spec: Any) -> ObjectClass:
             raise CatalogueError(f"{where}: field {field!r} must be a non-empty list")
         return tuple(vocab(field, attribute, v) for v in values)
 
-    locations = vocab_list("locations", "location")
+    if not isinstance(spec["regions"], dict):
+        raise CatalogueError(f"{where}: field 'regions' must map regions {REGIONS} to names")
     regions = {int(k): str(v) for k, v in spec["regions"].items()}
     if set(regions) != set(REGIONS):
         raise CatalogueError(f"{where}: field 'regions' must name regions {REGIONS}")
     graspable = tuple(int(r) for r in spec["graspable"])
     if not set(graspable) <= set(REGIONS):
         raise CatalogueError(f"{where}: field 'graspable' must list regions among {REGIONS}")
-    affordances = []
-    for aff_name, aff in spec["affordances"].items():
+    if not isinstance(spec["affordances"], dict) or not spec["affordances"]:
+        raise CatalogueError(f"{where}: field 'affordances' must map affordances to regions")
+    region_of: dict[str, int] = {}
+    for aff_name, region in spec["affordances"].items():
         if aff_name not in AFFORDANCES:
             raise CatalogueError(f"{where}: affordance {aff_name!r}; expected one of {AFFORDANCES}")
-        region = int(aff["region"])
         if region not in REGIONS:
-            raise CatalogueError(f"{where}: affordance {aff_name!r} has region {region}")
-        aff_locations = tuple(
-            vocab("affordances", "location", v) for v in aff.get("locations", locations)
-        )
-        if not set(aff_locations) <= set(locations):
             raise CatalogueError(
-                f"{where}: affordance {aff_name!r} lists a location the class is not found in"
+                f"{where}: affordance {aff_name!r} has region {region!r}; expected one of {REGIONS}"
             )
-        affordances.append(Affordance(aff_name, region, aff_locations))
+        region_of[aff_name] = int(region)
+    uses = _parse_uses(where, spec["uses"], region_of)
+    locations = tuple(uses)
+    affordances = [
+        Affordance(name, region, tuple(loc for loc in locations if uses[loc].get(name, 0) > 0))
+        for name, region in region_of.items()
+    ]
+    if unused := [a.name for a in affordances if not a.locations]:
+        raise CatalogueError(f"{where}: affordance(s) {unused} have no share at any location")
     size = tuple(float(v) for v in spec["size_m"])
     if len(size) != 3 or min(size) <= 0:
         raise CatalogueError(f"{where}: field 'size_m' must be three positive lengths in metres")
@@ -248,5 +281,39 @@ def _parse_class(source: str, name: str, spec: Any) -> ObjectClass:
         regions=regions,
         graspable=graspable,
         affordances=tuple(affordances),
+        uses=uses,
         robot_test=bool(spec["robot_test"]),
     )
+
+
+def _parse_uses(where: str, raw: Any, region_of: Mapping[str, int]) -> dict[str, dict[str, float]]:
+    """The ``uses`` table: {location: {affordance: share}}, each location's shares adding to 1."""
+    if not isinstance(raw, dict) or not raw:
+        raise CatalogueError(
+            f"{where}: field 'uses' must map each location to {{affordance: share}}"
+        )
+    uses: dict[str, dict[str, float]] = {}
+    for location, shares in raw.items():
+        at = f"{where}: uses.{location}"
+        if location not in VOCABULARY["location"]:
+            raise CatalogueError(
+                f"{at}: unknown location; expected one of {VOCABULARY['location']}"
+            )
+        if not isinstance(shares, dict) or not shares:
+            raise CatalogueError(f"{at}: expected a mapping {{affordance: share}}")
+        parsed: dict[str, float] = {}
+        for aff, share in shares.items():
+            if aff not in region_of:
+                raise CatalogueError(
+                    f"{at}: {aff!r} is not among the class's affordances {sorted(region_of)}"
+                )
+            if isinstance(share, bool) or not isinstance(share, int | float):
+                raise CatalogueError(f"{at}.{aff}: share {share!r} is not a number")
+            if not 0.0 <= float(share) <= 1.0:
+                raise CatalogueError(f"{at}.{aff}: share {share} is outside 0-1")
+            parsed[aff] = float(share)
+        total = sum(parsed.values())
+        if abs(total - 1.0) > 1e-6:
+            raise CatalogueError(f"{at}: shares add up to {total:.3f}; expected 1")
+        uses[location] = parsed
+    return uses

@@ -8,6 +8,7 @@ from graspaff.reasoners.l1_logistic import L1Logistic, L1LogisticConfig
 from graspaff.reasoners.mln import MLNConfig, MLNReasoner
 from graspaff.reasoners.svm_kb import SVMKB, SVMKBConfig
 from graspaff.select import BestConfig, BestRegion
+from graspaff.tasks.detection import DetectionConfig, DetectionTask
 from graspaff.tasks.listing import ListConfig, ListTask
 from graspaff.tasks.pipeline import PipelineConfig, PipelineTask
 from graspaff.tasks.query import QueryTask, QueryTaskConfig
@@ -27,6 +28,7 @@ def register_tasks(register: Register) -> None:
     register("zero_shot", ZeroShotTask, ZeroShotConfig)
     register("query", QueryTask, QueryTaskConfig)
     register("robot_trials", RobotTrialsTask, RobotTrialsConfig)
+    register("detection", DetectionTask, DetectionConfig)
 
 
 @hookimpl

@@ -47,6 +47,16 @@ SHAPE_CONTEXT: Mapping[str, str] = {
 SHAPE_CONTEXTS: tuple[str, ...] = ("cubic", "cylindrical", "irregular", "spherical")
 
 
+def wilson_interval(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """Wilson score interval of a rate ``k / n`` (95 % for the default ``z``); (0, 1) for n = 0."""
+    if n == 0:
+        return 0.0, 1.0
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return float(max(0.0, centre - half)), float(min(1.0, centre + half))
+
+
 def directed_hausdorff(a: FloatArray, b: FloatArray) -> float:
     """max over a of the distance to the nearest point of b."""
     if len(a) == 0:

@@ -94,15 +94,21 @@ def test_aggregation_matches_hand_computed_numbers() -> None:
     assert cubic["n"] == 4
     assert cubic["detection"] == pytest.approx(75.0)
     assert cubic["d_h"] == pytest.approx(0.2)
-    assert cubic["grasp"] == pytest.approx(50.0)
-    assert cubic["avg"] == pytest.approx((75.0 + 50.0 + 80.0) / 3)
+    # the paper's grasp: 1 of the 3 detected trials held; over all trials 2 of 4
+    assert cubic["grasp"] == pytest.approx(100 / 3) and cubic["n_detected_grasp"] == 3
+    assert cubic["grasp_all"] == pytest.approx(50.0)
+    assert cubic["avg"] == pytest.approx((75.0 + 100 / 3) / 2)
+    lo, hi = cubic["detection_ci"]
+    assert lo == pytest.approx(30.06, abs=0.01) and hi == pytest.approx(95.44, abs=0.01)
+    assert cubic["d_h_ci"][0] <= 0.2 <= cubic["d_h_ci"][1]
     sph = table["per_shape"]["spherical"]
-    assert (sph["detection"], sph["d_h"], sph["grasp"], sph["n_grasp"]) == (50.0, 0.5, 0.0, 1)
-    assert sph["avg"] == pytest.approx((50.0 + 0.0 + 50.0) / 3)
+    assert (sph["detection"], sph["d_h"], sph["grasp_all"], sph["n_grasp"]) == (50.0, 0.5, 0.0, 1)
+    assert sph["grasp"] is None and sph["avg"] is None  # no detected trial was executed
     assert set(table["per_shape"]) == {"cubic", "spherical"}  # no trial, no row
     overall = table["overall"]
     assert overall["detection"] == pytest.approx(400 / 6)
-    assert overall["grasp"] == pytest.approx(40.0)  # 2 of the 5 executed
+    assert overall["grasp_all"] == pytest.approx(40.0)  # 2 of the 5 executed
+    assert overall["grasp"] == pytest.approx(100 / 3)
     assert table["failures"] == {"sendToRobot": {"slip": 2}, "im": {"none": 1}}
     assert table["per_class"]["book"]["grasp"] == 100.0
     assert summarise([])["detection"] is None

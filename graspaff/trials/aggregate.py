@@ -1,11 +1,16 @@
-"""Table II from trial records: per shape context, detection %, mean d_h, grasp success %, and
-their average, beside the paper's numbers.
+"""Table II from trial records, as the paper reports it, beside the paper's numbers.
 
-Per record: ``detection`` (bool), ``d_h`` (float in [0, 1]; a trial that chose no region
-counts 1.0), ``grasp`` (bool; None where the run did not execute, e.g. ``sim.send=dry_run``).
-Per shape context: ``detection = 100 * mean(detection)``, ``d_h = mean(d_h)``,
-``grasp = 100 * mean(grasp)`` over the records that executed, and
-``avg = mean(detection, grasp, 100 * (1 - d_h))`` over those of the three that exist.
+Per record: ``detection`` (bool: the expected task), ``acceptable`` and ``pair`` (bools),
+``d_h`` (float in [0, 1]; a trial that chose no region counts 1.0), ``grasp`` (bool; None
+where the run did not execute, e.g. ``sim.send=dry_run``).  Per shape context, in %:
+
+- ``detection = 100 * mean(detection)``; ``acceptable`` and ``pair`` likewise;
+- ``grasp``: the paper's, over the executed trials whose task was detected;
+  ``grasp_all``: over every executed trial;
+- ``avg = mean(detection, grasp)``: the paper's average of its two on-robot columns;
+- ``d_h = mean(d_h)``;
+- ``<measure>_ci``: 95 % intervals, Wilson's for the rates and a bootstrap (2,000 resamples,
+  seed 0) for d_h.
 """
 
 from __future__ import annotations
@@ -16,7 +21,7 @@ from typing import Any
 import numpy as np
 from rich.table import Table
 
-from graspaff.metrics import SHAPE_CONTEXTS
+from graspaff.metrics import SHAPE_CONTEXTS, wilson_interval
 
 #: Ardón et al. 2019, Table II: affordance detection % and the on-robot average % per context.
 PAPER_DETECTION: Mapping[str, float] = {
@@ -52,22 +57,47 @@ def _mean(values: Sequence[float]) -> float | None:
     return float(np.mean(values)) if values else None
 
 
+RATES = ("detection", "acceptable", "pair", "grasp", "grasp_all")
+
+
+def _rate(flags: Sequence[bool]) -> tuple[float | None, list[float] | None]:
+    if not flags:
+        return None, None
+    lo, hi = wilson_interval(sum(flags), len(flags))
+    return 100.0 * sum(flags) / len(flags), [100.0 * lo, 100.0 * hi]
+
+
+def bootstrap_interval(values: Sequence[float], n: int = 2000, seed: int = 0) -> list[float]:
+    """95 % percentile bootstrap interval of the mean of ``values``."""
+    x = np.asarray(values, dtype=float)
+    means = x[np.random.default_rng(seed).integers(len(x), size=(n, len(x)))].mean(axis=1)
+    return [float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))]
+
+
 def summarise(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
-    """``{"detection", "d_h", "grasp", "avg", "n", "n_grasp"}`` of ``records`` (None where no
-    record has the value)."""
-    det = _mean([100.0 * bool(r["detection"]) for r in records])
-    dh = _mean([float(r["d_h"]) for r in records if r.get("d_h") is not None])
-    grasps = [100.0 * bool(r["grasp"]) for r in records if r.get("grasp") is not None]
-    grasp = _mean(grasps)
-    parts = [v for v in (det, grasp, None if dh is None else 100.0 * (1.0 - dh)) if v is not None]
-    return {
-        "detection": det,
-        "d_h": dh,
-        "grasp": grasp,
-        "avg": _mean(parts),
-        "n": len(records),
-        "n_grasp": len(grasps),
+    """The module docstring's figures of ``records``, with ``n`` (trials), ``n_grasp``
+    (executed) and ``n_detected_grasp`` (executed with the task detected); None where no
+    record has the value."""
+    executed = [r for r in records if r.get("grasp") is not None]
+    flags = {
+        "detection": [bool(r["detection"]) for r in records],
+        "acceptable": [bool(r.get("acceptable")) for r in records],
+        "pair": [bool(r.get("pair")) for r in records],
+        "grasp": [bool(r["grasp"]) for r in executed if r["detection"]],
+        "grasp_all": [bool(r["grasp"]) for r in executed],
     }
+    out: dict[str, Any] = {}
+    for name in RATES:
+        out[name], out[f"{name}_ci"] = _rate(flags[name])
+    dh = [float(r["d_h"]) for r in records if r.get("d_h") is not None]
+    out["d_h"] = _mean(dh)
+    out["d_h_ci"] = bootstrap_interval(dh) if dh else None
+    parts = [v for v in (out["detection"], out["grasp"]) if v is not None]
+    out["avg"] = _mean(parts) if len(parts) == 2 else None
+    out["n"] = len(records)
+    out["n_grasp"] = len(executed)
+    out["n_detected_grasp"] = len(flags["grasp"])
+    return out
 
 
 def aggregate(records: Iterable[Mapping[str, Any]]) -> dict[str, Any]:
@@ -108,11 +138,11 @@ def compare_summary(records: Sequence[Mapping[str, Any]], name: str) -> dict[str
             if name in r.get("compare", {}) and (ctx == "overall" or r["shape_context"] == ctx)
         ]
         if mine:
-            out[ctx] = {
-                "detection": _mean([100.0 * bool(c["detection"]) for c in mine]),
-                "d_h": _mean([float(c["d_h"]) for c in mine if c.get("d_h") is not None]),
-                "n": len(mine),
-            }
+            out[ctx] = {"n": len(mine)}
+            for measure in ("detection", "acceptable", "pair"):
+                rate, ci = _rate([bool(c.get(measure)) for c in mine])
+                out[ctx][measure], out[ctx][f"{measure}_ci"] = rate, ci
+            out[ctx]["d_h"] = _mean([float(c["d_h"]) for c in mine if c.get("d_h") is not None])
     return out
 
 
@@ -129,21 +159,31 @@ def rows(table: Mapping[str, Any]) -> list[tuple[str, dict[str, Any]]]:
     return [*table["per_shape"].items(), ("overall", table["overall"])]
 
 
+def _ci(s: Mapping[str, Any], key: str) -> str:
+    ci = s.get(f"{key}_ci")
+    return "" if ci is None else f" ({ci[0]:.0f}-{ci[1]:.0f})"
+
+
 def to_rich(table: Mapping[str, Any], title: str = "Table II (simulated)") -> Table:
-    """Per shape context: ours beside the paper's numbers (ours / paper)."""
+    """Per shape context: ours beside the paper's numbers.  ``grasp`` is over the trials whose
+    task was detected and ``avg`` the mean of detection and grasp, as in the paper."""
     out = Table(title=title)
-    for col in ("context", "n", "detect. %", "(paper)", "d_h", "grasp %", "avg %", "(paper)"):
+    columns = ("context", "n", "detect. %", "(paper)", "grasp %", "avg %", "(paper)")
+    for col in (*columns, "grasp all %", "accept. %", "pair %", "d_h"):
         out.add_column(col, justify="left" if col == "context" else "right")
     for ctx, s in rows(table):
         out.add_row(
             ctx,
             str(s["n"]),
-            _pct(s["detection"]),
+            _pct(s["detection"]) + _ci(s, "detection"),
             _pct(PAPER_DETECTION.get(ctx)),
-            _dh(s["d_h"]),
-            _pct(s["grasp"]),
+            _pct(s["grasp"]) + _ci(s, "grasp"),
             _pct(s["avg"]),
             _pct(PAPER_AVG.get(ctx)),
+            _pct(s.get("grasp_all")),
+            _pct(s.get("acceptable")),
+            _pct(s.get("pair")),
+            _dh(s["d_h"]),
         )
     return out
 
@@ -170,15 +210,16 @@ def compare_rich(table: Mapping[str, Any]) -> Table | None:
 
 def to_markdown(table: Mapping[str, Any]) -> str:
     lines = [
-        "| shape context | n | detection % | paper detection % | d_h | grasp % | avg % "
-        "| paper avg % |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|",
+        "| shape context | n | detection % | paper detection % | grasp % (detected) | avg % "
+        "| paper avg % | grasp % (all) | acceptable % | pair % | d_h |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for ctx, s in rows(table):
         lines.append(
-            f"| {ctx} | {s['n']} | {_pct(s['detection'])} | {_pct(PAPER_DETECTION.get(ctx))} | "
-            f"{_dh(s['d_h'])} | {_pct(s['grasp'])} | {_pct(s['avg'])} | "
-            f"{_pct(PAPER_AVG.get(ctx))} |"
+            f"| {ctx} | {s['n']} | {_pct(s['detection'])}{_ci(s, 'detection')} | "
+            f"{_pct(PAPER_DETECTION.get(ctx))} | {_pct(s['grasp'])}{_ci(s, 'grasp')} | "
+            f"{_pct(s['avg'])} | {_pct(PAPER_AVG.get(ctx))} | {_pct(s.get('grasp_all'))} | "
+            f"{_pct(s.get('acceptable'))} | {_pct(s.get('pair'))} | {_dh(s['d_h'])} |"
         )
     return "\n".join(lines) + "\n"
 
@@ -219,7 +260,10 @@ def trials_csv(records: Sequence[Mapping[str, Any]]) -> str:
 
 def table_csv(table: Mapping[str, Any]) -> str:
     """The per-shape table as CSV, with the paper's numbers."""
-    lines = ["shape_context,n,detection,paper_detection,d_h,grasp,avg,paper_avg"]
+    lines = [
+        "shape_context,n,detection,paper_detection,d_h,grasp,avg,paper_avg,"
+        "grasp_all,acceptable,pair"
+    ]
 
     def f(v: float | None, digits: int = 2) -> str:
         return "" if v is None else f"{v:.{digits}f}"
@@ -236,6 +280,9 @@ def table_csv(table: Mapping[str, Any]) -> str:
                     f(s["grasp"]),
                     f(s["avg"]),
                     f(PAPER_AVG.get(ctx)),
+                    f(s.get("grasp_all")),
+                    f(s.get("acceptable")),
+                    f(s.get("pair")),
                 ]
             )
         )

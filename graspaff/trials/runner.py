@@ -7,6 +7,11 @@ worlds generated (seed ``dataset.seed``) from every *other* catalogue class, so 
 seen the class it is tested on.  The authors' dataset (``dataset.path`` or an imported one) has
 no class identity; the KB is then fitted on all of it and the run says so.
 
+Detection.  The trial's affordance is judged against the catalogue's shares at the trial's
+location: ``detection`` when it is the expected task (the largest share), ``acceptable`` when
+its share is at least 0.2, ``pair`` when it is expected and the chosen region is the
+catalogue's region for it.
+
 Success.  A trial's grasp succeeds when ``sendToRobot`` lifted and held the object
 (``ExecutionResult.success``, judged by the simulator with its own region check turned off),
 the pads held the *chosen* region (``contact_region``) and the chosen region's d_h < 0.2.
@@ -100,7 +105,10 @@ class Truth:
 
     values: dict[str, str]
     location: str
-    affordances: list[str]
+    affordances: list[str]  # every affordance people name for the class here
+    expected: list[str]  # the expected task(s): the largest share here
+    acceptable: list[str]  # a share of at least ACCEPTABLE_SHARE here
+    region_of: dict[str, int]  # the catalogue's region for each of the class's affordances
     vertices: np.ndarray
     faces: np.ndarray
     face_regions: np.ndarray
@@ -117,6 +125,9 @@ def judge_truth(env: Any, object_class: str) -> Truth:
         values={a: str(t[a]) for a in ("shape", "material", "texture", "category", "location")},
         location=location,
         affordances=[a.name for a in cls.affordances_at(location)],
+        expected=list(cls.expected_at(location)),
+        acceptable=list(cls.acceptable_at(location)),
+        region_of={a.name: a.region for a in cls.affordances},
         vertices=vertices,
         faces=np.asarray(t["mesh_faces"]),
         face_regions=np.asarray(t["face_regions"]),
@@ -174,6 +185,18 @@ def _result_dict(outcome: Outcome) -> dict[str, Any] | None:
     }
 
 
+def judge_task(truth: Truth, affordance: str | None, region: int | None) -> dict[str, bool]:
+    """``detection``: the affordance is the expected task at the trial's location;
+    ``acceptable``: people name it there with a share of at least 0.2; ``pair``: it is expected
+    and the region is the catalogue's for it."""
+    detection = affordance is not None and affordance in truth.expected
+    return {
+        "detection": detection,
+        "acceptable": affordance is not None and affordance in truth.acceptable,
+        "pair": detection and region is not None and truth.region_of.get(str(affordance)) == region,
+    }
+
+
 def judge(
     spec: TrialSpec,
     outcome: Outcome,
@@ -186,7 +209,7 @@ def judge(
     """The trial's record fields that judge ``outcome`` (see the module docstring)."""
     sel = outcome.selection
     aff = predicted_affordance(sel, outcome.ga_r)
-    detection = aff is not None and aff in truth.affordances
+    task = judge_task(truth, aff, sel.region if sel is not None else None)
     d_h = score(sel.region if sel is not None else None)
     grasp: bool | None
     failure: dict[str, Any] | None = None
@@ -224,16 +247,18 @@ def judge(
         )
         sel2 = chosen if chosen is not None and not hasattr(chosen, "stage") else None
         a2 = predicted_affordance(sel2, ga)
+        r2 = sel2.region if sel2 is not None else None
         cmp[name] = {
             "affordance": a2,
-            "region": sel2.region if sel2 is not None else None,
-            "detection": a2 is not None and a2 in truth.affordances,
-            "d_h": score(sel2.region if sel2 is not None else None),
+            "region": r2,
+            **judge_task(truth, a2, r2),
+            "d_h": score(r2),
         }
     return {
         "truth_affordances": truth.affordances,
+        "expected_tasks": truth.expected,
         "predicted_affordance": aff,
-        "detection": bool(detection),
+        **task,
         "d_h": float(d_h),
         "region_d_h": {str(k): v for k, v in sorted(score.cache.items())},
         "grasp": grasp,
@@ -298,6 +323,8 @@ def run_trial(
     except Exception as exc:  # a crash in one trial is that trial's failure
         record.update(
             detection=False,
+            acceptable=False,
+            pair=False,
             d_h=MISSING,
             grasp=False,
             selected=None,

@@ -21,7 +21,7 @@ from graspaff.data import write_atomic
 from graspaff.trials.plan import TrialSpec
 
 #: Bumped when the trial record changes incompatibly.
-RECORD_VERSION = 1
+RECORD_VERSION = 2
 REQUIRED = (
     "id",
     "class",

@@ -12,6 +12,11 @@ trials.num_shards=3``) is combined from every job's ``robot_trials.json``: jobs 
 reasoner and feature set (the shards of one experiment) are merged trial by trial and
 re-aggregated, and one row per (reasoner, features) is written as
 ``combined_robot_trials.{json,csv,md}`` with the figure ``combined_robot_trials.png``.
+
+A sweep of ``task=detection`` (``graspaff -m task=detection
++reasoner=mln,l1_logistic,decision_tree,svm_kb features=all_location,categorical``) is combined
+from every job's ``detection.json``: one row per (reasoner, features) with the zero-shot and
+seen rates, as ``combined_detection.{json,md}``.
 """
 
 from __future__ import annotations
@@ -259,6 +264,72 @@ def write_combined(sweep_dir: Path, console: Console | None = None) -> dict[str,
     return table
 
 
+DETECTION_RESULT = "detection.json"
+DETECTION_COLUMNS = ("expected", "acceptable", "pair")
+
+
+def combine_detection(sweep_dir: Path) -> dict[str, Any] | None:
+    """{"rows": {"reasoner/features": {"zero_shot": rates, "seen": rates}}} of the sweep's
+    ``detection.json`` files (a later job folder wins); None when there are none."""
+    rows: dict[str, dict[str, Any]] = {}
+    for path in sorted(
+        [*sweep_dir.glob(f"*/{DETECTION_RESULT}"), *sweep_dir.glob(f"*/*/{DETECTION_RESULT}")]
+    ):
+        try:
+            data = json.loads(path.read_text())
+        except (OSError, ValueError):
+            continue
+        if not isinstance(data, dict) or not {"reasoner", "features"} <= set(data):
+            continue
+        row = {p: data[p] for p in ("zero_shot", "seen") if isinstance(data.get(p), dict)}
+        row["job_dir"] = str(path.parent.relative_to(sweep_dir))
+        rows[f"{data['reasoner']}/{data['features']}"] = row
+    if not rows:
+        return None
+    order = {name: i for i, name in enumerate(REASONER_ORDER)}
+    labels = sorted(rows, key=lambda s: (order.get(s.split("/")[0], len(order)), s))
+    return {"metric": "task detection from true labels, %", "rows": {k: rows[k] for k in labels}}
+
+
+def detection_to_markdown(table: Mapping[str, Any]) -> str:
+    head = [f"{p} {m}" for p in ("zero-shot", "seen") for m in DETECTION_COLUMNS]
+    lines = ["| reasoner/features | " + " | ".join(head) + " |", "|---|" + "---:|" * len(head)]
+    for label, row in table["rows"].items():
+        cells = [
+            f"{row[p][m]:.1f}" if p in row else "—"
+            for p in ("zero_shot", "seen")
+            for m in DETECTION_COLUMNS
+        ]
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def write_combined_detection(
+    sweep_dir: Path, console: Console | None = None
+) -> dict[str, Any] | None:
+    """Combine the detection results under ``sweep_dir``; None when there are none."""
+    table = combine_detection(sweep_dir)
+    if table is None:
+        return None
+    write_atomic(sweep_dir / "combined_detection.json", json.dumps(table, indent=1))
+    markdown = detection_to_markdown(table)
+    write_atomic(sweep_dir / "combined_detection.md", markdown)
+    if console is not None:
+        out = Table(title="task detection (true labels): expected / acceptable / pair %")
+        out.add_column("reasoner/features")
+        for protocol in ("zero-shot", "seen"):
+            out.add_column(protocol, justify="right")
+        for label, row in table["rows"].items():
+            cells = [
+                " / ".join(f"{row[p][m]:.1f}" for m in DETECTION_COLUMNS) if p in row else "—"
+                for p in ("zero_shot", "seen")
+            ]
+            out.add_row(label, *cells)
+        console.print(out)
+        console.print(f"combined table written to {sweep_dir}/combined_detection.{{json,md}}")
+    return table
+
+
 class CombineResults(Callback):
     """``hydra.callbacks.combine`` (conf/config.yaml): see the module docstring."""
 
@@ -272,3 +343,4 @@ class CombineResults(Callback):
             console = Console()
             write_combined(sweep_dir, console)
             write_combined_trials(sweep_dir, console)
+            write_combined_detection(sweep_dir, console)

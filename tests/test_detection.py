@@ -16,6 +16,7 @@ from graspaff.config import store_configs
 from graspaff.metrics import wilson_interval
 from graspaff.plugins import get_plugin_manager, load_registries
 from graspaff.registry import ConfigError
+from graspaff.sweep import write_combined_detection
 from graspaff.tasks.detection import Case, cases_of, rates, score_case
 from graspaff.types import Selection
 
@@ -91,6 +92,22 @@ def test_detection_runs_both_protocols_and_writes_json(tmp_path: Path) -> None:
         )
     assert result["seen"]["expected"] == saved["seen"]["expected"]
     assert "zero_shot" in console.export_text()
+
+
+def test_a_sweep_combines_one_row_per_reasoner(tmp_path: Path) -> None:
+    block = {"expected": 50.0, "acceptable": 75.0, "pair": 25.0, "n": 4}
+    for job, reasoner in enumerate(["l1_logistic", "mln"]):
+        (tmp_path / str(job)).mkdir()
+        doc = {"reasoner": reasoner, "features": "all_location", "zero_shot": block, "seen": block}
+        (tmp_path / str(job) / "detection.json").write_text(json.dumps(doc))
+    (tmp_path / "2").mkdir()
+    (tmp_path / "2" / "detection.json").write_text("{half")  # skipped
+    table = write_combined_detection(tmp_path, Console(quiet=True))
+    assert table is not None
+    assert list(table["rows"]) == ["mln/all_location", "l1_logistic/all_location"]
+    md = (tmp_path / "combined_detection.md").read_text()
+    assert "| mln/all_location | 50.0 | 75.0 | 25.0 | 50.0 | 75.0 | 25.0 |" in md
+    assert write_combined_detection(tmp_path / "2") is None
 
 
 @pytest.mark.parametrize(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 import hydra
@@ -28,12 +29,25 @@ def run_task(cfg: DictConfig, registries: Registries, output_dir: Path, console:
     return result
 
 
+def check_overrides(overrides: Sequence[str], registries: Registries) -> None:
+    """Refuse an override that names an unregistered implementation (``robot=bogus``): an
+    ``optional`` defaults entry would otherwise drop it without a word."""
+    for override in overrides:
+        key, sep, value = override.lstrip("+~").partition("=")
+        kind = "send" if key == "sim.send" else key
+        if sep and kind in registries.kinds and value not in ("", "null"):
+            for name in value.split(","):  # a multirun sweep lists several
+                registries[kind].get(name.strip())
+
+
 def job(cfg: DictConfig) -> None:
     """One Hydra job.  It builds its registries and console itself, so a launcher that ships
     jobs to other processes (submitit) has nothing unpicklable to carry."""
     console = Console()
     try:
-        run_task(cfg, load_registries(), Path(HydraConfig.get().runtime.output_dir), console)
+        registries = load_registries()
+        check_overrides(list(HydraConfig.get().overrides.task), registries)
+        run_task(cfg, registries, Path(HydraConfig.get().runtime.output_dir), console)
     except GraspaffError as exc:
         console.print(f"[bold red]error:[/] {exc}")
         sys.exit(2)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import difflib
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,8 +24,11 @@ class UnknownImplementation(GraspaffError, KeyError):
 
     def __init__(self, kind: str, name: str, available: list[str]) -> None:
         self.kind, self.name, self.available = kind, name, available
+        close = difflib.get_close_matches(str(name), available, n=1)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
         super().__init__(
             f"unknown {kind} {name!r}; available: {', '.join(available) or '(none registered)'}"
+            + hint
         )
 
     def __str__(self) -> str:

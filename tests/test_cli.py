@@ -37,3 +37,28 @@ def test_unknown_reasoner_lists_available(tmp_path: Path) -> None:
     done = graspaff("task=list", "+reasoner=oracle_of_delphi", cwd=tmp_path)
     assert done.returncode != 0
     assert "reasoner/oracle_of_delphi" in done.stderr
+
+
+def test_an_unknown_name_in_an_optional_group_is_refused(tmp_path: Path) -> None:
+    done = graspaff("task=list", "robot=pr3", cwd=tmp_path)
+    assert done.returncode == 2
+    assert "unknown robot 'pr3'" in done.stdout and "did you mean 'pr2'?" in done.stdout
+    assert "Traceback" not in done.stdout + done.stderr
+
+
+def test_check_overrides_names_the_group_and_suggests() -> None:
+    import pytest
+
+    import graspaff.builtin
+    from graspaff.cli import check_overrides
+    from graspaff.plugins import get_plugin_manager, load_registries
+    from graspaff.registry import UnknownImplementation
+
+    registries = load_registries(get_plugin_manager([graspaff.builtin], entry_points=False))
+    check_overrides(
+        ["+reasoner=mln,l1_logistic", "select=best", "seed=3", "robot=null"], registries
+    )
+    with pytest.raises(UnknownImplementation, match=r"unknown reasoner 'mnl'.*did you mean 'mln'"):
+        check_overrides(["+reasoner=l1_logistic,mnl"], registries)
+    with pytest.raises(UnknownImplementation, match=r"unknown select 'bset'"):
+        check_overrides(["select=bset"], registries)

@@ -14,7 +14,8 @@ catalogue's region for it.
 
 Success.  A trial's grasp succeeds when ``sendToRobot`` lifted and held the object
 (``ExecutionResult.success``, judged by the simulator with its own region check turned off),
-the pads held the *chosen* region (``contact_region``) and the chosen region's d_h < 0.2.
+the pads held the *chosen* region (``contact_region``) and the chosen region's d_h < 0.2,
+against the region as the camera saw it (:class:`RegionScorer`).
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ from graspaff.pipeline import Outcome, Stages, build_stages, run_algorithm1
 from graspaff.registry import ConfigError, Registries
 from graspaff.trials.plan import TrialSpec, shape_context
 from graspaff.trials.store import RECORD_VERSION, TrialStore
-from graspaff.types import ATTRIBUTES, GraspAffordance, Labels, Regions
+from graspaff.types import ATTRIBUTES, CameraFrame, GraspAffordance, Labels, Regions
 
 #: d_h below which the chosen region counts as the region the gripper closed on.
 DH_SUCCESS = 0.2
@@ -137,29 +138,58 @@ def judge_truth(env: Any, object_class: str) -> Truth:
 
 
 class RegionScorer:
-    """d_h of each predicted region against the visible part of the true one (cached)."""
+    """d_h of each predicted region against the true region as the camera saw it (cached).
 
-    def __init__(self, regions: Regions | None, truth: Truth, camera: np.ndarray, seed: int):
+    The truth is the observed frame's rendered region map (``frame.truth["region_mask"]``,
+    the truth ``task=eval_perception`` scores against): the back-projected pixels of the
+    region.  It models self-occlusion, so the inside of a mug that the camera cannot see is
+    not counted as region points.  A frame without a region map (a fake environment) falls
+    back to the mesh's camera-facing faces (:func:`graspaff.metrics.mesh_region_points`)."""
+
+    def __init__(
+        self,
+        regions: Regions | None,
+        truth: Truth,
+        camera: np.ndarray,
+        seed: int,
+        frame: CameraFrame | None = None,
+    ):
         self.regions, self.truth, self.camera, self.seed = regions, truth, camera, seed
+        self.region_map = _region_map(frame)
+        self.frame = frame
         self.cache: dict[int, float] = {}
+
+    def truth_points(self, region: int) -> np.ndarray:
+        if self.region_map is not None and self.frame is not None:
+            return self.frame.point_cloud(self.region_map == region)
+        t = self.truth
+        return mesh_region_points(
+            t.vertices,
+            t.faces,
+            t.face_regions,
+            region,
+            t.pose,
+            rng=np.random.default_rng([self.seed, region]),
+            view_from=self.camera,
+        )
 
     def __call__(self, region: int | None) -> float:
         if region is None or self.regions is None or region not in self.regions.regions:
             return MISSING
         if region not in self.cache:
-            t = self.truth
-            gt = mesh_region_points(
-                t.vertices,
-                t.faces,
-                t.face_regions,
-                region,
-                t.pose,
-                rng=np.random.default_rng([self.seed, region]),
-                view_from=self.camera,
-            )
             pred = np.asarray(self.regions.regions[region].points, dtype=float)
-            self.cache[region] = normalised_hausdorff(pred, gt, t.size)
+            gt = self.truth_points(region)
+            self.cache[region] = normalised_hausdorff(pred, gt, self.truth.size)
         return self.cache[region]
+
+
+def _region_map(frame: CameraFrame | None) -> np.ndarray | None:
+    """The frame's rendered region map when it has one of the depth's shape."""
+    truth = frame.truth if frame is not None else None
+    mask = truth.get("region_mask") if truth else None
+    if mask is None or frame is None or np.shape(mask) != np.shape(frame.depth):
+        return None
+    return np.asarray(mask)
 
 
 def predicted_affordance(outcome_sel: Any, ga_r: GraspAffordance | None) -> str | None:
@@ -295,7 +325,9 @@ def run_trial(
         t_scene = time.perf_counter() - t0
         outcome = run_algorithm1(env, stages, kb, cfg.affordance)
         camera = outcome.frame.extrinsics[:3, 3] if outcome.frame is not None else None
-        score = RegionScorer(outcome.regions, truth, np.asarray(camera), spec.seed)
+        score = RegionScorer(
+            outcome.regions, truth, np.asarray(camera), spec.seed, frame=outcome.frame
+        )
         judged = judge(spec, outcome, truth, score, compare, stages, cfg.affordance)
         plain = outcome.as_dict()
         record.update(

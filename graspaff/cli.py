@@ -2,18 +2,21 @@
 
 from __future__ import annotations
 
+import dataclasses
+import difflib
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 
 import hydra
+import yaml
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 from rich.console import Console
 
-from graspaff.config import store_configs, with_defaults
+from graspaff.config import check_values, store_configs, with_defaults
 from graspaff.plugins import load_registries
-from graspaff.registry import GraspaffError, Registries, RunContext
+from graspaff.registry import ConfigError, GraspaffError, Registries, RunContext
 
 
 def config_dir() -> Path:
@@ -24,20 +27,57 @@ def config_dir() -> Path:
 def run_task(cfg: DictConfig, registries: Registries, output_dir: Path, console: Console) -> dict:
     """Run the task ``cfg.task`` names, with ``reasoner`` and ``scene`` defaulted."""
     cfg = with_defaults(cfg)
+    check_values(cfg)
     task = registries["task"].build(cfg.task)
     result: dict = task(cfg, RunContext(registries, output_dir, console))
     return result
 
 
+def default_choices() -> dict[str, list[str]]:
+    """{group: [implementation]} as the primary config's defaults list and its stated
+    ``default_reasoner`` and ``default_scene`` choose them."""
+    primary = yaml.safe_load((config_dir() / "config.yaml").read_text())
+    chosen: dict[str, list[str]] = {}
+    for entry in primary.get("defaults", []):
+        if isinstance(entry, dict):
+            for key, value in entry.items():
+                group = str(key).removeprefix("optional ").strip()
+                if isinstance(value, str) and group != "experiment":
+                    chosen[group] = [value]
+    chosen["reasoner"] = [str(primary.get("default_reasoner", "mln"))]
+    chosen["scene"] = [str(primary.get("default_scene", "office"))]
+    return chosen
+
+
 def check_overrides(overrides: Sequence[str], registries: Registries) -> None:
-    """Refuse an override that names an unregistered implementation (``robot=bogus``): an
-    ``optional`` defaults entry would otherwise drop it without a word."""
+    """Refuse, before Hydra composes anything, an override that names an unregistered
+    implementation (``robot=bogus``: an ``optional`` defaults entry would drop it without a
+    word) or a field its implementation lacks (``reasoner.sigmaa=1``), with the names that
+    exist and the closest one."""
+    chosen = default_choices()
     for override in overrides:
         key, sep, value = override.lstrip("+~").partition("=")
         kind = "send" if key == "sim.send" else key
         if sep and kind in registries.kinds and value not in ("", "null"):
-            for name in value.split(","):  # a multirun sweep lists several
-                registries[kind].get(name.strip())
+            names = [name.strip() for name in value.split(",")]  # a sweep lists several
+            for name in names:
+                registries[kind].get(name)
+            chosen[kind] = names
+    for override in overrides:
+        key, sep, _ = override.lstrip("+~").partition("=")
+        kind, dot, name = key.partition(".")
+        if not (sep and dot) or kind not in registries.kinds or kind not in chosen:
+            continue
+        field_name = name.split(".")[0]
+        for impl in chosen[kind]:
+            fields = [f.name for f in dataclasses.fields(registries[kind].get(impl).config)]
+            if field_name not in fields:
+                close = difflib.get_close_matches(field_name, fields, n=1)
+                hint = f"; did you mean {close[0]!r}?" if close else ""
+                raise ConfigError(
+                    f"{key}: {kind} {impl!r} has no field {field_name!r}; its fields are: "
+                    f"{', '.join(fields) or '(none)'}{hint}"
+                )
 
 
 def job(cfg: DictConfig) -> None:
@@ -45,9 +85,7 @@ def job(cfg: DictConfig) -> None:
     jobs to other processes (submitit) has nothing unpicklable to carry."""
     console = Console()
     try:
-        registries = load_registries()
-        check_overrides(list(HydraConfig.get().overrides.task), registries)
-        run_task(cfg, registries, Path(HydraConfig.get().runtime.output_dir), console)
+        run_task(cfg, load_registries(), Path(HydraConfig.get().runtime.output_dir), console)
     except GraspaffError as exc:
         console.print(f"[bold red]error:[/] {exc}")
         sys.exit(2)
@@ -56,7 +94,9 @@ def job(cfg: DictConfig) -> None:
 def main() -> None:
     """Entry point of the ``graspaff`` console script."""
     try:
-        store_configs(load_registries())
+        registries = load_registries()
+        store_configs(registries)
+        check_overrides(sys.argv[1:], registries)
     except GraspaffError as exc:
         Console().print(f"[bold red]error:[/] {exc}")
         sys.exit(2)

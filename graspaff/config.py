@@ -15,7 +15,7 @@ from typing import Any
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf, open_dict
 
-from graspaff.registry import Registries
+from graspaff.registry import ConfigError, Registries
 
 
 @dataclass
@@ -125,6 +125,44 @@ def store_configs(registries: Registries, cs: ConfigStore | None = None) -> None
         for impl in registry:
             defaults = dataclasses.asdict(impl.configure())
             cs.store(group=kind, name=impl.name, node={"name": impl.name, **defaults})
+
+
+def _fail(field_name: str, value: Any, expected: str) -> None:
+    raise ConfigError(f"{field_name}={value!r}: expected {expected}")
+
+
+def check_values(cfg: DictConfig) -> None:
+    """Refuse root settings outside their valid ranges, naming the field and the range."""
+    from graspaff.catalogue import AFFORDANCES, REGIONS, load_catalogue
+    from graspaff.types import ATTRIBUTES
+
+    d = cfg.dataset
+    noise = float(d.noise)
+    if not 0.0 <= noise <= 1.0:  # also refuses nan
+        _fail("dataset.noise", d.noise, "a share from 0 to 1")
+    if int(d.n_worlds) < 1:
+        _fail("dataset.n_worlds", d.n_worlds, "a whole number of at least 1")
+    if int(d.seed) < 0:
+        _fail("dataset.seed", d.seed, "a seed of 0 or more")
+    if int(cfg.seed) < 0:
+        _fail("seed", cfg.seed, "a seed of 0 or more")
+    if any(int(s) < 0 for s in cfg.seeds):
+        _fail("seeds", list(cfg.seeds), "seeds of 0 or more")
+    if cfg.region is not None and int(cfg.region) not in REGIONS:
+        _fail("region", cfg.region, f"one of {list(REGIONS)} or null")
+    if cfg.affordance is not None and cfg.affordance not in AFFORDANCES:
+        _fail("affordance", cfg.affordance, f"one of {list(AFFORDANCES)} or null")
+    attributes = list(cfg.features.attributes)
+    if not attributes or len(set(attributes)) != len(attributes):
+        _fail("features.attributes", attributes, f"distinct attributes among {list(ATTRIBUTES)}")
+    if unknown := [a for a in attributes if a not in ATTRIBUTES]:
+        _fail(
+            "features.attributes",
+            attributes,
+            f"attributes among {list(ATTRIBUTES)}; unknown: {unknown}",
+        )
+    if cfg.object is not None:
+        load_catalogue()[str(cfg.object)]  # an unknown class lists the available ones
 
 
 def with_defaults(cfg: DictConfig) -> DictConfig:

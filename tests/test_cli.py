@@ -29,14 +29,14 @@ def test_typo_in_a_root_key_fails_at_once(tmp_path: Path) -> None:
 
 def test_unknown_task_lists_available(tmp_path: Path) -> None:
     done = graspaff("task=fly", cwd=tmp_path)
-    assert done.returncode != 0
-    assert "Could not find 'task/fly'" in done.stderr and "list" in done.stderr
+    assert done.returncode == 2
+    assert "unknown task 'fly'; available:" in done.stdout and "list" in done.stdout
 
 
 def test_unknown_reasoner_lists_available(tmp_path: Path) -> None:
     done = graspaff("task=list", "+reasoner=oracle_of_delphi", cwd=tmp_path)
-    assert done.returncode != 0
-    assert "reasoner/oracle_of_delphi" in done.stderr
+    assert done.returncode == 2
+    assert "unknown reasoner 'oracle_of_delphi'; available: decision_tree" in done.stdout
 
 
 def test_an_unknown_name_in_an_optional_group_is_refused(tmp_path: Path) -> None:

@@ -44,6 +44,21 @@ class DecisionTree:
     """See the module docstring."""
 
     def __init__(self, config: DecisionTreeConfig) -> None:
+        if config.criterion not in ("gini", "entropy", "log_loss"):
+            raise ReasonerError(
+                f"decision_tree: reasoner.criterion must be gini, entropy or log_loss, "
+                f"got {config.criterion!r}"
+            )
+        if config.max_depth is not None and config.max_depth < 1:
+            raise ReasonerError(
+                "decision_tree: reasoner.max_depth must be at least 1 or null, "
+                f"got {config.max_depth}"
+            )
+        if config.min_samples_leaf < 1:
+            raise ReasonerError(
+                f"decision_tree: reasoner.min_samples_leaf must be at least 1, "
+                f"got {config.min_samples_leaf}"
+            )
         self.config = config
         self.encoder: Encoder | None = None
         self.affordances: tuple[str, ...] = ()

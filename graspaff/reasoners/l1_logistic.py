@@ -73,6 +73,14 @@ class L1Logistic:
     """The Farhadi et al. classifier battery; see the module docstring."""
 
     def __init__(self, config: L1LogisticConfig) -> None:
+        if not 0 < config.C < float("inf"):
+            raise ReasonerError(
+                f"l1_logistic: reasoner.C must be a positive number, got {config.C}"
+            )
+        if config.max_iter < 1:
+            raise ReasonerError(
+                f"l1_logistic: reasoner.max_iter must be at least 1, got {config.max_iter}"
+            )
         self.config = config
         self.encoder: Encoder | None = None
         self.affordances: tuple[str, ...] = ()

@@ -129,6 +129,8 @@ class SVMKB(MLNReasoner):
     def __init__(self, config: SVMKBConfig) -> None:
         if config.folds < 2:
             raise ReasonerError(f"svm_kb: folds must be at least 2, got {config.folds}")
+        if not 0 < config.C < float("inf"):
+            raise ReasonerError(f"svm_kb: reasoner.C must be a positive number, got {config.C}")
         super().__init__(config)
         self.svm: RankingSVM | None = None
         self._train_ranks: np.ndarray = np.zeros((0, 0), dtype=int)

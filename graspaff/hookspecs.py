@@ -48,7 +48,12 @@ Register = Callable[[str, Callable[[Any], Any], type], None]
 
 @runtime_checkable
 class ImageToLabels(Protocol):
-    """Stage 1: attribute and location scores from the head-camera frame."""
+    """Stage 1: attribute and location scores from the head-camera frame.
+
+    A stage of any kind that reads simulator truth (the segmentation mask, true labels or
+    regions: what a real camera does not give) says so in an attribute ``simulator_truth``, a
+    tuple of names such as ``("segmentation",)``; runs record them as ``"oracle"``.
+    """
 
     def __call__(self, frame: CameraFrame) -> Labels | NoResult: ...
 

@@ -50,6 +50,16 @@ class Stages:
     grasp_pose: ExtractGraspPose
     send: SendToRobot
 
+    def oracle(self) -> list[str]:
+        """The simulator truth the stages read (their ``simulator_truth``), sorted; empty when
+        they use only what a real robot's sensors give."""
+        used = {
+            str(name)
+            for stage in (self.perception, self.regions, self.select, self.grasp_pose)
+            for name in getattr(stage, "simulator_truth", ())
+        }
+        return sorted(used)
+
 
 def _plain(node: Any) -> dict[str, Any]:
     if node is None:
@@ -116,6 +126,7 @@ class Outcome:
     result: ExecutionResult | None = None
     failure: NoResult | None = None
     timings_s: dict[str, float] = field(default_factory=dict)
+    oracle: list[str] = field(default_factory=list)  # the simulator truth the stages read
 
     @property
     def success(self) -> bool:
@@ -144,6 +155,7 @@ class Outcome:
         if self.failure is not None:
             result.update(stage=self.failure.stage, detail=self.failure.detail)
         return {
+            "oracle": list(self.oracle),
             "labels": labels,
             "regions": list(self.regions.labels) if self.regions is not None else [],
             "ga_r": [[a, r, p] for a, r, p in self.ga_r.ranked()] if self.ga_r is not None else [],
@@ -171,7 +183,7 @@ def run_algorithm1(
     on_stage: Callable[[str], None] | None = None,
 ) -> Outcome:
     """Algorithm 1 on ``env``; ``on_stage(name)`` is called as each stage starts."""
-    out = Outcome()
+    out = Outcome(oracle=stages.oracle())
 
     def timed(name: str, call: Callable[[], Any]) -> Any:
         if on_stage is not None:

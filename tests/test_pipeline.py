@@ -90,6 +90,31 @@ def test_every_stage_runs_in_order_and_is_timed() -> None:
     assert set(record["timings_s"]) == set(seen)
 
 
+def test_the_record_names_the_simulator_truth_the_stages_read() -> None:
+    assert run_algorithm1(Env(), stages(), KB()).as_dict()["oracle"] == []
+
+    class MaskedRegions:
+        simulator_truth = ("segmentation",)
+
+        def __call__(self, frame: CameraFrame) -> Regions:
+            return Regions({2: Region(2, np.ones((5, 3)))})
+
+    class TrueLabels:
+        simulator_truth = ("labels", "segmentation")
+
+        def __call__(self, frame: CameraFrame) -> Labels:
+            return Labels.certain({"shape": "cylinder"})
+
+    oracle = Stages(
+        perception=TrueLabels(),
+        regions=MaskedRegions(),
+        select=BestRegion(BestConfig()),
+        grasp_pose=lambda region, frame: GripperPose(np.zeros(3), np.eye(3)),
+        send=lambda pose, env: ExecutionResult(True, "ok"),
+    )
+    assert run_algorithm1(Env(), oracle, KB()).as_dict()["oracle"] == ["labels", "segmentation"]
+
+
 @pytest.mark.parametrize("stage", ["labels", "regions", "pose"])
 def test_a_failed_stage_stops_the_run_and_is_recorded(stage: str) -> None:
     failure = NoResult(stage, "nothing_found", "because")

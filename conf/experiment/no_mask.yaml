@@ -1,9 +1,9 @@
 # @package _global_
-# Perception without the simulator's segmentation mask, as on a robot: the CNN's crop and the
-# grasp regions both come from the target found in the point cloud (support plane, clusters
-# joined into objects, the one nearest the optical axis).  Works with any task:
-#   graspaff experiment=no_mask +reasoner=mln +scene=office
-#   graspaff experiment=no_mask task=eval_perception eval.seed=0 eval.n_images=90
+# Perception without the simulator's segmentation mask, as on a robot (the default): the
+# CNN's crop and the grasp regions both come from the target found in the point cloud (support
+# plane, clusters joined into objects, the one nearest the optical axis).  This preset also
+# hands the regions' tuned settings to the crop's segmentation:
+#   graspaff experiment=no_mask regions.group_gap_m=0.03 +reasoner=mln +scene=office
 perception:
   use_sim_mask: false
   mask_fallback: cloud

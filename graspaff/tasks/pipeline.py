@@ -92,7 +92,8 @@ class PipelineTask:
         console = ctx.console
         console.print(
             f"[bold]{record['scene']}[/]: {record['object']} "
-            f"(KB {record['kb']['reasoner']} on {record['kb']['source']})"
+            f"(KB {record['kb']['reasoner']} on {record['kb']['source']}; simulator truth "
+            f"used: {', '.join(record['oracle']) or 'none'})"
         )
         if record["labels"]:
             labels = Table(title="imageToLabels")

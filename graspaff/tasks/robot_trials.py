@@ -108,6 +108,7 @@ def summary_doc(
         "reasoner": str(cfg.reasoner.name),
         "features": str(cfg.features.name),
         "kb": kb_note(cfg),
+        "oracle": sorted({str(o) for r in records for o in r.get("oracle", [])}),
         "shard": int(cfg.trials.shard),
         "num_shards": int(cfg.trials.num_shards),
         "complete": complete,
@@ -191,9 +192,12 @@ class RobotTrialsTask:
         extra["jobs"] = jobs
         doc = self.write(cfg, ctx, records, True, extra)
         if console is not None:
+            truth = ", ".join(doc["oracle"]) or "none"
             console.print(
                 to_rich(
-                    doc, f"Table II (simulated), KB {doc['reasoner']}, features {doc['features']}"
+                    doc,
+                    f"Table II (simulated), KB {doc['reasoner']}, features {doc['features']}, "
+                    f"simulator truth used: {truth}",
                 )
             )
             if (cmp := compare_rich(doc)) is not None:

@@ -331,6 +331,7 @@ def run_trial(
         judged = judge(spec, outcome, truth, score, compare, stages, cfg.affordance)
         plain = outcome.as_dict()
         record.update(
+            oracle=plain["oracle"],
             location=truth.location,
             instance={k: truth.values[k] for k in ("material", "texture")},
             labels={a: e["value"] for a, e in plain["labels"].items()},

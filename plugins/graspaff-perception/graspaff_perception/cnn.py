@@ -206,8 +206,9 @@ class CnnConfig:
     weights: str = ""  # state_dict file; empty: the shipped models/cnn.pt
     width: int = 16
     threads: int = 2  # torch intra-op threads at inference
-    use_sim_mask: bool = True  # crop around the target's pixels in the segmentation mask
-    mask_fallback: str = "centre"  # without the mask (or no target in it): cloud (the target
+    use_sim_mask: bool = False  # crop around the target's pixels in the simulator's
+    # segmentation mask (an oracle setting: a real camera has no such mask)
+    mask_fallback: str = "cloud"  # without the mask (or no target in it): cloud (the target
     # found in the point cloud) | centre (a centred box) | none (no result)
     flip: bool = False  # average the scores over the crop and its mirror image
     segmentation: dict[str, Any] = field(default_factory=dict)  # the cloud crop's
@@ -260,6 +261,7 @@ class CnnPerception:
                 f"got {config.mask_fallback!r}"
             )
         self.config = config
+        self.simulator_truth: tuple[str, ...] = ("segmentation",) if config.use_sim_mask else ()
         self.segmentation = cloud_segmentation(config.segmentation)
         path = Path(config.weights) if config.weights else DEFAULT_WEIGHTS
         self.model: AttributeNet | None = None

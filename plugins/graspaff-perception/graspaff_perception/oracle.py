@@ -26,6 +26,8 @@ class OracleConfig:
 
 
 class OraclePerception:
+    simulator_truth = ("labels",)
+
     def __init__(self, config: OracleConfig) -> None:
         self.config = config
 
@@ -53,6 +55,8 @@ class OracleRegionsConfig:
 
 class OracleRegions:
     """The visible points of each ground-truth region of the target (``regions=oracle``)."""
+
+    simulator_truth = ("regions",)
 
     def __init__(self, config: OracleRegionsConfig) -> None:
         self.config = config

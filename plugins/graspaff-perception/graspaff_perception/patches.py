@@ -94,7 +94,8 @@ SET_FILES = ("regions_svm.npz", "regions_refine.npz", "regions_context.npz")  # 
 
 @dataclass
 class PatchesConfig:
-    use_sim_mask: bool = True  # take the target's pixels from the segmentation mask
+    use_sim_mask: bool = False  # take the target's pixels from the simulator's segmentation
+    # mask (an oracle setting: a real camera has none); else find the target in the cloud
     model: str = ""  # SVM file (.npz); empty: the shipped models/regions_svm.npz
     refine: bool = True  # point-wise labels from the refiner (else every point takes its patch's)
     refiner: str = ""  # refiner file (.npz); empty: the shipped models/regions_refine.npz
@@ -991,6 +992,7 @@ class Patches:
                 f"least; set regions.draws={n_sets} or more, or regions.more_sets=[]"
             )
         self.config = config
+        self.simulator_truth: tuple[str, ...] = ("segmentation",) if config.use_sim_mask else ()
         self.sets: list[ModelSet] = []
         self.model_error = ""  # why the stage cannot run (missing or unusable model files)
         first = self._model_set(

@@ -281,7 +281,9 @@ def combine_detection(sweep_dir: Path) -> dict[str, Any] | None:
             continue
         if not isinstance(data, dict) or not {"reasoner", "features"} <= set(data):
             continue
-        row = {p: data[p] for p in ("zero_shot", "seen") if isinstance(data.get(p), dict)}
+        row = {
+            p: data[p] for p in ("zero_shot", "seen", "ceiling") if isinstance(data.get(p), dict)
+        }
         row["job_dir"] = str(path.parent.relative_to(sweep_dir))
         rows[f"{data['reasoner']}/{data['features']}"] = row
     if not rows:
@@ -293,6 +295,7 @@ def combine_detection(sweep_dir: Path) -> dict[str, Any] | None:
 
 def detection_to_markdown(table: Mapping[str, Any]) -> str:
     head = [f"{p} {m}" for p in ("zero-shot", "seen") for m in DETECTION_COLUMNS]
+    head.append("ceiling expected")
     lines = ["| reasoner/features | " + " | ".join(head) + " |", "|---|" + "---:|" * len(head)]
     for label, row in table["rows"].items():
         cells = [
@@ -300,6 +303,7 @@ def detection_to_markdown(table: Mapping[str, Any]) -> str:
             for p in ("zero_shot", "seen")
             for m in DETECTION_COLUMNS
         ]
+        cells.append(f"{row['ceiling']['expected']:.1f}" if "ceiling" in row else "—")
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 

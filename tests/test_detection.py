@@ -17,7 +17,14 @@ from graspaff.metrics import wilson_interval
 from graspaff.plugins import get_plugin_manager, load_registries
 from graspaff.registry import ConfigError
 from graspaff.sweep import write_combined_detection
-from graspaff.tasks.detection import Case, cases_of, rates, score_case
+from graspaff.tasks.detection import (
+    Case,
+    bayes_posterior,
+    cases_of,
+    ceiling,
+    rates,
+    score_case,
+)
 from graspaff.types import Selection
 
 REGISTRIES = load_registries(get_plugin_manager([graspaff.builtin], entry_points=False))
@@ -69,6 +76,17 @@ def test_the_cases_are_the_robot_classes_locations_and_instances() -> None:
     assert sum(len(cases_of(c)) for c in cat.robot_test_classes()) == 148
 
 
+def test_the_bayes_ceiling_under_the_catalogues_generator() -> None:
+    cat = load_catalogue()
+    full = ceiling(cat, ["shape", "material", "texture", "category", "location"])
+    assert full["n"] == 148
+    assert full["expected"] == pytest.approx(100 * 115 / 148)  # 77.7 %
+    assert ceiling(cat, ["category"])["expected"] == pytest.approx(100 * 54 / 148)  # 36.5 %
+    # a mug in a dining room: the glass/plastic cylinders of the crockery there disagree
+    post = bayes_posterior(cat, cat["mug"].values("diningroom"), ["shape", "category"])
+    assert {a for a, _ in post} >= {"to_pour", "to_contain"}
+
+
 def test_detection_runs_both_protocols_and_writes_json(tmp_path: Path) -> None:
     cfg = compose_cfg(
         "task=detection", "+reasoner=l1_logistic", "dataset.name=embedded", "dataset.n_worlds=300"
@@ -91,6 +109,7 @@ def test_detection_runs_both_protocols_and_writes_json(tmp_path: Path) -> None:
             100 * sum(c["expected"] for c in cases) / len(cases)
         )
     assert result["seen"]["expected"] == saved["seen"]["expected"]
+    assert saved["ceiling"]["expected"] >= saved["seen"]["expected"]
     assert "zero_shot" in console.export_text()
 
 
@@ -106,7 +125,7 @@ def test_a_sweep_combines_one_row_per_reasoner(tmp_path: Path) -> None:
     assert table is not None
     assert list(table["rows"]) == ["mln/all_location", "l1_logistic/all_location"]
     md = (tmp_path / "combined_detection.md").read_text()
-    assert "| mln/all_location | 50.0 | 75.0 | 25.0 | 50.0 | 75.0 | 25.0 |" in md
+    assert "| mln/all_location | 50.0 | 75.0 | 25.0 | 50.0 | 75.0 | 25.0 | — |" in md
     assert write_combined_detection(tmp_path / "2") is None
 
 

@@ -17,6 +17,12 @@ Two protocols, both reported:
 - **seen**: one KB learns from ``dataset.n_worlds`` worlds of all 30 classes, generated with
   seed ``dataset.seed + 1`` (other worlds than the zero-shot ones).
 
+Beside the KB's rates, ``ceiling`` gives the expected-task rate of the Bayes rule under the
+catalogue's own generator (every class seen, unlimited noise-free worlds): for each case the
+affordance with the largest P(a | the feature set's values), then its most probable region.
+No KB can exceed it on average, because classes with the same values at the same location
+expect different tasks (a glass mug and a glass cup in a dining room).
+
 Labels are the true values (``task.labels=oracle``); the CNN's labels are scored in the robot
 experiment (``task=robot_trials``).  Rates are in %, with Wilson 95 %
 intervals; ``detection.json`` is written atomically, and a multirun over reasoners and feature
@@ -96,6 +102,48 @@ def score_case(cls: ObjectClass, case: Case, selection: Selection | None) -> dic
         "acceptable": affordance in cls.acceptable_at(case.location),
         "pair": expected and affordance is not None and region == cls.region_of(affordance),
     }
+
+
+def _instance_weights(values: Sequence[str]) -> list[float]:
+    """The generator's chance of each listed material (or texture): geometric(0.6), the
+    tail folded into the last."""
+    n = len(values)
+    return [0.6 * 0.4**i if i < n - 1 else 0.4**i for i in range(n)]
+
+
+def bayes_posterior(
+    catalogue: Catalogue, values: Mapping[str, str], attributes: Sequence[str]
+) -> dict[tuple[str, int], float]:
+    """Unnormalised P(affordance, region, the attributes' values) under the catalogue's
+    generator without annotator slips (classes uniform, locations uniform per class)."""
+    post: dict[tuple[str, int], float] = {}
+    for cls in catalogue.values():
+        for loc in cls.locations:
+            for m, pm in zip(cls.materials, _instance_weights(cls.materials), strict=True):
+                for t, pt in zip(cls.textures, _instance_weights(cls.textures), strict=True):
+                    v = cls.values(loc, m, t)
+                    if any(v[a] != values[a] for a in attributes):
+                        continue
+                    w = pm * pt / (len(catalogue) * len(cls.locations))
+                    for aff, share in cls.shares_at(loc).items():
+                        key = (aff, int(cls.region_of(aff) or 0))
+                        post[key] = post.get(key, 0.0) + w * share
+    return post
+
+
+def ceiling(catalogue: Catalogue, attributes: Sequence[str]) -> dict[str, Any]:
+    """The Bayes rule's rates on every robot-test case (module docstring)."""
+    records = []
+    for cls in catalogue.robot_test_classes():
+        for case in cases_of(cls):
+            post = bayes_posterior(catalogue, case.values(catalogue), attributes)
+            marginal: dict[str, float] = {}
+            for (aff, _), p in post.items():
+                marginal[aff] = marginal.get(aff, 0.0) + p
+            aff = max(marginal, key=marginal.__getitem__)
+            region = max((r for a, r in post if a == aff), key=lambda r: post[(aff, r)])
+            records.append(score_case(cls, case, Selection(aff, region, marginal[aff], False)))
+    return rates(records)
 
 
 def rates(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
@@ -191,6 +239,7 @@ class DetectionTask:
             all_records["seen"] = score(fit(None, int(d.seed) + 1), robot)
         for protocol, records in all_records.items():
             result[protocol] = rates(records)
+        result["ceiling"] = ceiling(catalogue, attributes)
         result["cases"] = all_records
         write_atomic(Path(ctx.output_dir) / RESULT_FILE, json.dumps(result, indent=1))
         if ctx.console is not None:
@@ -206,7 +255,7 @@ def table(result: Mapping[str, Any]) -> Table:
     )
     for column in ("protocol", "context", "expected %", "acceptable %", "pair %", "n"):
         t.add_column(column, justify="right")
-    for protocol in PROTOCOLS:
+    for protocol in (*PROTOCOLS, "ceiling"):
         if protocol not in result:
             continue
         block = result[protocol]

@@ -17,6 +17,20 @@ from .model import MLN
 __all__ = ["main"]
 
 
+def _positive(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number of at least 1, got {text}")
+    return value
+
+
+def _non_negative(text: str) -> int:
+    value = int(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a whole number of at least 0, got {text}")
+    return value
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="graspaff-mln", description="Markov logic networks (pracmln formats)."
@@ -39,16 +53,16 @@ def _parser() -> argparse.ArgumentParser:
     lp.add_argument(
         "--prior-sigma", type=float, default=None, help="std of a zero-mean Gaussian prior"
     )
-    lp.add_argument("--maxiter", type=int, default=500)
+    lp.add_argument("--maxiter", type=_positive, default=500, help="at least 1")
     qp = sub.add_parser("query", parents=[common], help="marginal probabilities given evidence")
     qp.add_argument(
         "--queries", required=True, help='comma-separated: predicates or formulas, e.g. "p,q(x,?y)"'
     )
     qp.add_argument("--method", default="exact", choices=["exact", "gibbs", "mcsat"])
     qp.add_argument("--seed", type=int, default=0)
-    qp.add_argument("--samples", type=int, default=1000)
-    qp.add_argument("--burn-in", type=int, default=100)
-    qp.add_argument("--chains", type=int, default=4)
+    qp.add_argument("--samples", type=_positive, default=1000)
+    qp.add_argument("--burn-in", type=_non_negative, default=100)
+    qp.add_argument("--chains", type=_positive, default=4)
     qp.add_argument(
         "--open-world", action="store_true", help="no closed-world assumption for non-query atoms"
     )
@@ -58,8 +72,19 @@ def _parser() -> argparse.ArgumentParser:
 
 def _run(args: argparse.Namespace) -> int:
     mln = MLN.from_file(args.mln, grammar=args.grammar)
-    dbs: list[Database] = [db for path in args.db for db in read_databases(Path(path), mln)]
+    # Query evidence may only use the constants the model knows, in every domain that has any.
+    closed = (
+        {d: v for d, v in mln.collect_domains().items() if v} if args.command == "query" else None
+    )
+    dbs: list[Database] = [
+        db for path in args.db for db in read_databases(Path(path), mln, closed_domains=closed)
+    ]
     if args.command == "learn":
+        if not any(len(db) for db in dbs):
+            raise MLNError(
+                f"{', '.join(args.db)}: no true or false atom in any world; learning needs at "
+                "least one world of evidence"
+            )
         learn(
             mln, dbs, method=args.method, prior_sigma=args.prior_sigma, maxiter=args.maxiter
         ).write(args.output)

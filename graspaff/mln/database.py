@@ -7,7 +7,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .errors import MLNError, MLNEvidenceError
+from .errors import MLNError, MLNEvidenceError, read_source
 from .model import MLN
 from .syntax import parse_databases_text, parse_formula
 
@@ -91,15 +91,18 @@ class Database:
         return len(self.evidence)
 
 
-def read_databases(source: str | Path, mln: MLN, grammar: str | None = None) -> list[Database]:
+def read_databases(
+    source: str | Path,
+    mln: MLN,
+    grammar: str | None = None,
+    closed_domains: Mapping[str, Sequence[str]] | None = None,
+) -> list[Database]:
     """Read ``.db`` worlds from a path or from text; validates predicates and arities against
-    ``mln``."""
+    ``mln``, and, for each domain in ``closed_domains``, that every constant is one of its
+    values (a misspelt ``hasShape(x,cylindr)`` in query evidence)."""
     if isinstance(source, Path) or ("\n" not in source and Path(source).is_file()):
         name = str(source)
-        try:
-            text = Path(source).read_text(encoding="utf-8")
-        except OSError as exc:
-            raise MLNError(f"cannot read {source}: {exc.strerror}") from exc
+        text = read_source(source)
     else:
         name, text = "<string>", source
     out = []
@@ -116,6 +119,13 @@ def read_databases(source: str | Path, mln: MLN, grammar: str | None = None) -> 
                 raise MLNEvidenceError(
                     f"{name}:{line}: {pred} takes {len(decl.domains)} arguments, got {len(args)}"
                 )
+            for arg, dom in zip(args, decl.domains, strict=True):
+                values = (closed_domains or {}).get(dom)
+                if values is not None and arg not in values:
+                    raise MLNEvidenceError(
+                        f"{name}:{line}: {pred}: constant {arg!r} is not in domain {dom} "
+                        f"({', '.join(values)})"
+                    )
             key = (pred, args)
             if key in db.evidence and db.evidence[key] != value:
                 raise MLNEvidenceError(

@@ -30,3 +30,21 @@ class MLNEvidenceError(MLNError):
 
 class MLNInferenceError(MLNError):
     """Inference that cannot be carried out (contradictory evidence, too large for exact)."""
+
+
+def read_source(path: object) -> str:
+    """A ``.mln`` or ``.db`` file's text, or an :class:`MLNError` naming the file: one that
+    cannot be read, or one that is not UTF-8 text (with the offending byte)."""
+    from pathlib import Path
+
+    try:
+        data = Path(str(path)).read_bytes()
+    except OSError as exc:
+        raise MLNError(f"cannot read {path}: {exc.strerror}") from exc
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise MLNError(
+            f"{path}: byte {exc.start} (0x{data[exc.start]:02x}) is not UTF-8; "
+            "expected UTF-8 text in pracmln's format"
+        ) from None

@@ -186,6 +186,8 @@ def learn(
         raise MLNError("learning needs at least one database")
     if prior_sigma is not None and not prior_sigma > 0:
         raise MLNError("prior_sigma must be positive")
+    if maxiter < 1:
+        raise MLNError(f"maxiter must be at least 1, got {maxiter}")
     domains = mln.collect_domains(databases)
     model = ground_mln(mln, domains)
     worlds = _worlds(model, databases)

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-from .errors import MLNError
+from .errors import MLNError, read_source
 from .logic import (
     And,
     Atom,
@@ -156,11 +156,7 @@ class MLN:
             paths.insert(0, predicates_file)
         parsed = ParsedMLN()
         for p in paths:
-            try:
-                text = Path(p).read_text(encoding="utf-8")
-            except OSError as exc:
-                raise MLNError(f"cannot read {p}: {exc.strerror}") from exc
-            parse_mln_text(text, grammar, str(p), parsed)
+            parse_mln_text(read_source(p), grammar, str(p), parsed)
         return cls(parsed.predicates, parsed.formulas, parsed.domains, grammar)
 
     # -- access ------------------------------------------------------------------------------

@@ -84,10 +84,15 @@ class _Tok:
     col: int
 
 
+#: How deeply a formula may nest parentheses, negations and quantifiers.
+MAX_NESTING = 100
+
+
 class _Parser:
     """Recursive-descent parser for one formula or ground atom on one line."""
 
     def __init__(self, text: str, grammar: str, source: str, line: int, col0: int = 1) -> None:
+        self.depth = 0
         self.grammar = grammar
         self.source = source
         self.line = line
@@ -193,26 +198,40 @@ class _Parser:
             parts.append(self.unary())
         return parts[0] if len(parts) == 1 else And(tuple(parts))
 
+    def nest(self) -> None:
+        """Enter one more level of nesting; past MAX_NESTING the formula is refused."""
+        self.depth += 1
+        if self.depth > MAX_NESTING:
+            raise self.fail(f"a formula nested at most {MAX_NESTING} levels deep")
+
     def unary(self) -> Node:
         tok = self.peek()
         if tok.kind == "bang":
             self.i += 1
-            return Not(self.unary())
+            self.nest()
+            inner = Not(self.unary())
+            self.depth -= 1
+            return inner
         if tok.kind == "ident" and tok.text in ("EXIST", "EXISTS"):
             self.i += 1
             names = [self.variable_name()]
             while self.peek().kind == "comma":
                 self.i += 1
                 names.append(self.variable_name())
-            return Exists(tuple(names), self.unary())
+            self.nest()
+            quantified = Exists(tuple(names), self.unary())
+            self.depth -= 1
+            return quantified
         return self.primary()
 
     def primary(self) -> Node:
         tok = self.peek()
         if tok.kind == "lparen":
             self.i += 1
+            self.nest()
             inner = self.formula()
             self.take("rparen", "')' or a connective")
+            self.depth -= 1
             return inner
         if tok.kind == "star":
             self.i += 1
@@ -377,6 +396,32 @@ def _try_weight(token: str) -> float | None:
         return None
 
 
+_INFINITE = re.compile(r"[-+]?(inf|infinity)", re.I)
+#: A token that reads as a number: digits, or a function of numbers (``log(0)``), or nan.
+_WEIGHT_LIKE = re.compile(
+    rf"[-+]?(\d|\.\d|nan\b|(?:{'|'.join(_FUNCS)})\([\d.eE+\-*/(), ]*\)$)", re.I
+)
+
+
+def _line_weight(token: str, source: str, line: int) -> float | None:
+    """The weight a formula line starts with, None if it starts with the formula itself.
+
+    A token that reads as a number but is not a finite one (``1e999``, ``log(0)``, ``1/0``,
+    ``nan``) is a bad weight, not part of a formula; ``inf`` (or ``-inf``) is written out."""
+    value = _try_weight(token)
+    if value is not None and (math.isfinite(value) or _INFINITE.fullmatch(token)):
+        return value
+    if value is not None or _WEIGHT_LIKE.match(token):
+        raise MLNSyntaxError(
+            source,
+            line,
+            1,
+            "a finite weight (a number or an expression such as log(0.5); inf for a hard formula)",
+            token,
+        )
+    return None
+
+
 # -- files -----------------------------------------------------------------------------------
 
 _BLOCK_COMMENT = re.compile(r"/\*.*?\*/", re.S)
@@ -479,9 +524,9 @@ def parse_mln_text(
             values.extend(v for v in _domain_values(dm.group(2), source, number) if v not in values)
             continue
         first, rest = _split_first(line)
-        weight = _try_weight(first) if rest.strip() else None
+        decl = _predicate_decl(line, source, number)
+        weight = _line_weight(first, source, number) if rest.strip() and decl is None else None
         if weight is None:
-            decl = _predicate_decl(line, source, number)
             if decl is not None and (decl.name not in declared or declared[decl.name] == decl):
                 if decl.name not in declared:
                     declared[decl.name] = decl

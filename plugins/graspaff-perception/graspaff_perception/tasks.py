@@ -3,8 +3,9 @@
 ``graspaff task=train_perception`` renders the datasets, trains the region models (the patch
 SVM, the point-wise refiner, the context model) and the CNN and writes
 ``models/regions_svm.npz``, ``models/regions_refine.npz``, ``models/regions_context.npz``,
-``models/cnn.pt`` and ``models/cnn.json`` (the model card) into the package (or
-``task.output``), with progress bars.
+``models/cnn.pt`` and ``models/cnn.json`` (the model card) into ``models/`` in the run dir (or
+``task.output``, e.g. the package's own ``models/`` to replace the shipped files), with
+progress bars.
 
 ``graspaff task=eval_perception eval.seed=S eval.n_images=N`` takes ``N`` head-camera frames
 of unseen instances (instance seeds ``20_000 + 1000·S + i``) in the simulator's scenes, cycling
@@ -96,9 +97,21 @@ class TrainPerceptionConfig:
     width: int = 24
     seed: int = 0
     threads: int = 2
-    output: str = ""  # folder for the models; empty: the package's models/ (shipped)
+    output: str = ""  # folder for the models; empty: models/ in the run dir (to replace
+    # the shipped files, name the package's models/ folder explicitly)
     keep_from: str = ""  # folder of the SVM / refiner kept (task.regions / task.refine
-    # false); empty: the output folder (so, by default, the shipped first set)
+    # false); empty: the package's models/ (the first set, in use)
+
+
+def model_folders(c: TrainPerceptionConfig, run_dir: Path) -> tuple[Path, Path]:
+    """Where the trained models go (``task.output``, else ``models/`` in the run dir: never
+    the installed package unless named) and where the models kept come from
+    (``task.keep_from``, else the package's shipped ones)."""
+    from graspaff_perception import cnn as cnn_mod
+
+    out = Path(c.output).expanduser() if c.output else Path(run_dir) / "models"
+    kept = Path(c.keep_from).expanduser() if c.keep_from else cnn_mod.MODEL_DIR
+    return out, kept
 
 
 def _point_model_card(
@@ -129,7 +142,6 @@ class TrainPerception:
     def __call__(self, cfg: DictConfig, ctx: RunContext) -> dict[str, Any]:
         import torch
 
-        from graspaff_perception import cnn as cnn_mod
         from graspaff_perception.patches import PatchesConfig
         from graspaff_perception.refine import PointEnsemble
         from graspaff_perception.svm import RbfSvm
@@ -164,13 +176,12 @@ class TrainPerception:
                 "keep the SVM in use, or task.refine=true"
             )
         torch.set_num_threads(c.threads)
-        out = Path(c.output) if c.output else cnn_mod.MODEL_DIR
-        kept = Path(c.keep_from) if c.keep_from else out
+        out, kept = model_folders(c, ctx.output_dir)
         needs = {
             "regions_svm.npz": (c.refine or c.context) and not c.regions,
             "regions_refine.npz": c.context and not c.refine,
         }
-        where = "" if c.keep_from else " (task.keep_from is empty: the output folder)"
+        where = "" if c.keep_from else " (task.keep_from is empty: the package's models)"
         for name, needed in needs.items():
             if needed and not (kept / name).is_file():
                 raise ConfigError(

@@ -213,7 +213,7 @@ def test_support_height_is_the_table_not_the_lowest_visible_point(use_mask: bool
     assert got.support_z == pytest.approx(0.0, abs=0.002)
     # no table around the target (nothing but the object in view): its lowest point
     alone = dataclasses.replace(frame, depth=np.where(frame.segmentation == 7, frame.depth, 0.0))
-    got = segment_target(alone, PatchesConfig())
+    got = segment_target(alone, PatchesConfig(use_sim_mask=True))
     assert not isinstance(got, NoResult)
     assert got.support_z == pytest.approx(got.points[:, 2].min())
 

@@ -112,11 +112,22 @@ def test_train_names_the_kept_models_that_are_missing(tmp_path: Path) -> None:
     context_alone = ["task=train_perception", "task.regions=false", "task.refine=false"]
     with pytest.raises(ConfigError, match=r"task\.keep_from: no regions_refine\.npz in .*set"):
         run([*context_alone, "task.cnn=false", f"task.keep_from={tmp_path / 'set'}"], tmp_path)
-    with pytest.raises(ConfigError, match=r"no regions_svm\.npz in .*models"):
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(ConfigError, match=r"no regions_svm\.npz in .*empty"):
         run(
-            ["task=train_perception", "task.regions=false", f"task.output={tmp_path}/models"],
+            ["task=train_perception", "task.regions=false", f"task.keep_from={tmp_path}/empty"],
             tmp_path,
         )
+
+
+def test_training_writes_into_the_run_dir_unless_told_otherwise(tmp_path: Path) -> None:
+    from graspaff_perception import cnn
+    from graspaff_perception.tasks import TrainPerceptionConfig, model_folders
+
+    out, kept = model_folders(TrainPerceptionConfig(), tmp_path)
+    assert out == tmp_path / "models" and kept == cnn.MODEL_DIR
+    out, kept = model_folders(TrainPerceptionConfig(output="/x", keep_from="/y"), tmp_path)
+    assert (out, kept) == (Path("/x"), Path("/y"))
 
 
 @pytest.mark.slow

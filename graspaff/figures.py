@@ -4,8 +4,6 @@ Fig. 5 (normalised (affordance, region) weights per shape context) and Table II 
 
 from __future__ import annotations
 
-import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -13,6 +11,7 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
+from graspaff.files import atomic_path
 from graspaff.types import CameraFrame, GraspAffordance, Regions, Selection
 
 #: Region colours used by every figure: 1 red, 2 green, 3 blue.
@@ -29,15 +28,9 @@ def project(frame: CameraFrame, points: np.ndarray) -> np.ndarray:
 
 
 def save_atomic(fig: Figure, path: Path) -> None:
-    """Save ``fig`` (a pyplot-free Figure) through a temporary file."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=100)
-        os.replace(tmp, path)
-    finally:
-        Path(tmp).unlink(missing_ok=True)
+    """Save ``fig`` (a pyplot-free Figure) through :func:`graspaff.files.atomic_path`."""
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=100, format=path.suffix.lstrip(".") or "png")
 
 
 def scene_figure(

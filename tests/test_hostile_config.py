@@ -59,6 +59,16 @@ BAD = [
     (["+reasoner=mnl"], r"unknown reasoner 'mnl'.*did you mean 'mln'\?"),
     (["select=bset"], r"unknown select 'bset'.*did you mean 'best'\?"),
     (["query.top_k=0"], r"top_k"),
+    (["task=robot_trials", "trials.per_class=0"], r"trials.per_class must be at least 1"),
+    (["task=robot_trials", "trials.classes=[teapot]"], r"trials.classes: 'teapot' is not a"),
+    (["task=robot_trials", "trials.scenes=[moon]"], r"trials.scenes: unknown scene 'moon'"),
+    (["task=robot_trials", "trials.shard=3", "trials.num_shards=3"], r"shard"),
+    (["task=zero_shot", "seeds=[]"], r"zero_shot: seeds is empty"),
+    (["task=zero_shot", "task.test_fraction=1.5"], r"test_fraction must lie in \(0, 1\)"),
+    (["dataset.path=/nowhere/at/all"], r"/nowhere/at/all: no such file or folder"),
+    (["task=detection", "dataset.path=/nowhere"], r"learns from the embedded catalogue"),
+    (["task=detection", "task.labels=cnn"], r"task.labels='cnn' is not supported"),
+    (["task=detection", "task.protocol=[seen]"], r"task.protocol: task 'detection' has no field"),
 ]
 
 
@@ -67,6 +77,20 @@ def test_a_bad_setting_names_its_field(tmp_path: Path, overrides: list[str], mes
     with pytest.raises(GraspaffError, match=message):
         run(tmp_path, *overrides)
     assert not (tmp_path / "query.json").exists()
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        (b"\x89PNG\r\n\x1a\n\x00", r"bad.db: byte 0 is not UTF-8"),
+        (b"// no worlds here\n", r"bad.db: holds no worlds"),
+        (b"hasShape(x,cube\n", r"bad.db:1: expected an atom"),
+    ],
+)
+def test_a_bad_dataset_path_is_named(tmp_path: Path, content: bytes, message: str) -> None:
+    (tmp_path / "bad.db").write_bytes(content)
+    with pytest.raises(GraspaffError, match=message):
+        run(tmp_path, f"dataset.path={tmp_path / 'bad.db'}")
 
 
 def test_the_good_settings_run(tmp_path: Path) -> None:

@@ -3,8 +3,6 @@ the worlds a run learns from (an imported dataset, a folder, or the embedded cat
 
 from __future__ import annotations
 
-import os
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -29,6 +27,7 @@ from graspaff.data.worlds import (
     read_text,
     read_worlds,
 )
+from graspaff.files import write_atomic
 from graspaff.types import World
 
 __all__ = [
@@ -51,28 +50,6 @@ __all__ = [
     "verify_folder",
     "write_atomic",
 ]
-
-
-def write_atomic(path: str | Path, data: str | bytes) -> None:
-    """Write ``data`` (text or bytes) to ``path`` through a temporary file in the same folder,
-    so a reader (or a resumed run) never sees half a file."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data.encode() if isinstance(data, str) else data)
-            os.fchmod(f.fileno(), 0o666 & ~_umask())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
 
 
 def embedded_worlds(

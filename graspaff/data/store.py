@@ -20,6 +20,7 @@ import urllib.request
 from pathlib import Path
 
 from graspaff.data.worlds import DatasetError, parse_worlds
+from graspaff.files import umask
 
 #: The authors' files, as ``graspaff-data import`` expects them; its ``SHA256SUMS`` must
 #: cover every one.
@@ -177,7 +178,7 @@ def import_dataset(
             (staging / fname).write_bytes(data)
         sums = "".join(f"{hashlib.sha256(d).hexdigest()}  {f}\n" for f, d in files.items())
         (staging / "SHA256SUMS").write_text(sums)
-        os.chmod(staging, 0o777 & ~_umask())
+        os.chmod(staging, 0o777 & ~umask())
         previous = target.with_name(f".{name}.previous")
         if target.exists():
             os.rename(target, previous)
@@ -187,12 +188,6 @@ def import_dataset(
         raise
     _recover(target)
     return target
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
 
 
 def _digest(path: Path) -> str:

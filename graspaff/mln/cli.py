@@ -47,6 +47,12 @@ def _parser() -> argparse.ArgumentParser:
         help=".db file (worlds separated by ---); repeatable",
     )
     common.add_argument("--grammar", default="prac", choices=["prac", "standard"], type=str.lower)
+    common.add_argument(
+        "--max-groundings",
+        type=_positive,
+        default=None,
+        help="refuse models with more ground formulas (default 20,000,000)",
+    )
     lp = sub.add_parser("learn", parents=[common], help="learn weights by PLL/BPLL")
     lp.add_argument("-o", "--output", required=True, help="where to write the learnt .mln")
     lp.add_argument("--method", default="bpll", choices=["pll", "bpll"])
@@ -86,15 +92,28 @@ def _run(args: argparse.Namespace) -> int:
                 "least one world of evidence"
             )
         learn(
-            mln, dbs, method=args.method, prior_sigma=args.prior_sigma, maxiter=args.maxiter
+            mln,
+            dbs,
+            method=args.method,
+            prior_sigma=args.prior_sigma,
+            maxiter=args.maxiter,
+            max_groundings=args.max_groundings,
         ).write(args.output)
         return 0
     if len(dbs) != 1:
         raise MLNError(f"query needs exactly one evidence world, got {len(dbs)}")
-    model = compile_mln(mln, databases=dbs)
+    queries = split_queries(args.queries)
+    if not queries:
+        raise MLNError(f"--queries {args.queries!r} names no predicate or formula")
+    for q in queries:
+        if q.isidentifier() and q not in mln.predicates:
+            raise MLNError(
+                f"--queries: {q!r} is not a declared predicate ({', '.join(mln.predicates)})"
+            )
+    model = compile_mln(mln, databases=dbs, max_groundings=args.max_groundings)
     results = model.query(
         dbs[0],
-        split_queries(args.queries),
+        queries,
         method=args.method,
         seed=args.seed,
         samples=args.samples,

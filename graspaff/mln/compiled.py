@@ -55,9 +55,11 @@ def _literals(node: Node) -> list[tuple[bool, Atom]]:
 class CompiledModel:
     """An MLN grounded over fixed domains; answers queries for one or many evidence worlds."""
 
-    def __init__(self, mln: MLN, domains: Mapping[str, Sequence[str]]) -> None:
+    def __init__(
+        self, mln: MLN, domains: Mapping[str, Sequence[str]], max_groundings: int | None = None
+    ) -> None:
         self.mln = mln
-        self.ground: GroundModel = ground_mln(mln, domains)
+        self.ground: GroundModel = ground_mln(mln, domains, max_groundings)
         self.space = self.ground.space
 
     @property
@@ -236,9 +238,10 @@ def compile_mln(
     mln: MLN,
     domains: Mapping[str, Sequence[str]] | None = None,
     databases: Sequence[Database] = (),
+    max_groundings: int | None = None,
 ) -> CompiledModel:
     """Ground ``mln`` once for reuse; domains default to the union of the MLN's and the databases'
-    constants."""
+    constants.  ``max_groundings``: see :func:`graspaff.mln.ground.ground_mln`."""
     if domains is None:
         domains = mln.collect_domains(databases)
-    return CompiledModel(mln, domains)
+    return CompiledModel(mln, domains, max_groundings)

@@ -13,6 +13,7 @@ reductions.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
@@ -417,7 +418,44 @@ class GroundModel:
         return np.where(violated, -np.inf, soft)
 
 
-def ground_mln(mln: MLN, domains: Mapping[str, Sequence[str]]) -> GroundModel:
-    """Expand templates over ``domains`` and ground every formula (vectorised)."""
+#: The most ground formulas a model may have before grounding is refused (each costs a few
+#: hundred bytes); ``max_groundings`` or ``$GRASPAFF_MLN_MAX_GROUNDINGS`` raises it.
+MAX_GROUNDINGS = 20_000_000
+
+
+def grounding_sizes(mln: MLN, domains: Mapping[str, Sequence[str]]) -> list[int]:
+    """How many ground formulas each formula (template expansions included) would make over
+    ``domains``, computed from the domain sizes without grounding anything."""
+    sizes = []
+    for f in mln.formulas:
+        var_dom = variable_domains(f.body, mln.predicates)
+        n = 2 ** sum(1 for a in atoms_of(f.body) if a.star)
+        for dom in var_dom.values():
+            n *= len(domains.get(dom, ()))
+        sizes.append(n)
+    return sizes
+
+
+def ground_mln(
+    mln: MLN, domains: Mapping[str, Sequence[str]], max_groundings: int | None = None
+) -> GroundModel:
+    """Expand templates over ``domains`` and ground every formula (vectorised).
+
+    Refused with an :class:`MLNError` that gives the computed size when the model would have
+    more than ``max_groundings`` ground formulas (default :data:`MAX_GROUNDINGS`, or
+    ``$GRASPAFF_MLN_MAX_GROUNDINGS``)."""
+    limit = max_groundings
+    if limit is None:
+        env = os.environ.get("GRASPAFF_MLN_MAX_GROUNDINGS", "")
+        limit = int(env) if env.isdigit() else MAX_GROUNDINGS
+    sizes = grounding_sizes(mln, domains)
+    if sum(sizes) > limit:
+        worst = int(np.argmax(sizes))
+        raise MLNError(
+            f"grounding would make {sum(sizes):,} ground formulas, over the limit of {limit:,} "
+            f"(the largest, formula {worst + 1} {mln.format(mln.formulas[worst])!r}, makes "
+            f"{sizes[worst]:,}); raise the limit with --max-groundings N "
+            "(or $GRASPAFF_MLN_MAX_GROUNDINGS) if the memory is there"
+        )
     space = AtomSpace(mln.predicates.values(), domains)
     return GroundModel(mln, mln.expand(space.domains), space)

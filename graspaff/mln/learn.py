@@ -82,6 +82,27 @@ def _worlds(model: GroundModel, databases: Sequence[Database]) -> NDArray[np.boo
     return np.nan_to_num(ev, nan=0.0) > 0.5
 
 
+def _check_hard(model: GroundModel, worlds: NDArray[np.bool_]) -> None:
+    """Refuse training worlds that violate a hard formula: (B)PLL would learn from a world the
+    model gives probability 0."""
+    if not model.hard.any():
+        return
+    uniq, first = np.unique(worlds, axis=0, return_index=True)
+    counts = model.counts(uniq)
+    hard = np.flatnonzero(model.hard)
+    broken = counts[:, hard] < model.groundings[hard]
+    if broken.any():
+        rows = np.flatnonzero(broken.any(axis=1))
+        w = int(rows[np.argmin(first[rows])])  # the earliest world that breaks one
+        f = int(np.flatnonzero(broken[w])[0])
+        world = int(first[w]) + 1
+        raise MLNError(
+            f"hard formula {model.mln.format(model.formulas[hard[f]])!r} is false in training "
+            f"world {world} (counting every world of the --db files in order); a hard formula "
+            "must hold in every training world: fix the world or give the formula a weight"
+        )
+
+
 def pll_problem(model: GroundModel, worlds: NDArray[np.bool_], blocks: BlockTable) -> PLLProblem:
     """Precompute the sparse count differences of ``model`` in ``worlds`` for ``blocks``."""
     uniq, mult = np.unique(worlds, axis=0, return_counts=True)
@@ -169,6 +190,7 @@ def learn(
     prior_sigma: float | None = None,
     maxiter: int = 500,
     tol: float = 1e-7,
+    max_groundings: int | None = None,
 ) -> MLN:
     """Learn formula weights from training databases (closed world: unlisted atoms are false).
 
@@ -189,8 +211,9 @@ def learn(
     if maxiter < 1:
         raise MLNError(f"maxiter must be at least 1, got {maxiter}")
     domains = mln.collect_domains(databases)
-    model = ground_mln(mln, domains)
+    model = ground_mln(mln, domains, max_groundings)
     worlds = _worlds(model, databases)
+    _check_hard(model, worlds)
     blocks = model.space.blocks if method == "bpll" else model.space.binary_blocks
     problem = pll_problem(model, worlds, blocks)
     free = np.flatnonzero(~model.fixed)

@@ -34,6 +34,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from graspaff.catalogue import load_catalogue
 from graspaff.data import write_atomic
 from graspaff.figures import fig5_weights, table2_figure
+from graspaff.files import remove_stale_temporaries
 from graspaff.metrics import SHAPE_CONTEXT
 from graspaff.registry import RunContext
 from graspaff.trials.aggregate import (
@@ -138,6 +139,8 @@ class RobotTrialsTask:
         trials_dir = Path(t.dir).expanduser() if t.dir else ctx.output_dir / "trials"
         fp = fingerprint(cfg, [str(c) for c in t.compare])
         store = TrialStore(trials_dir, fp)
+        if trials_dir.is_dir():
+            remove_stale_temporaries(trials_dir)  # left by a run killed mid-write
         scan = store.scan(specs)
         console = ctx.console
         if console is not None:
@@ -182,7 +185,9 @@ class RobotTrialsTask:
                         for record in records:
                             done(record)
         except KeyboardInterrupt:
-            partial = [r for s in specs if (r := scan.done.get(s.id) or fresh.get(s.id))]
+            # every trial on disk, those of the classes still in progress included
+            on_disk = store.scan(specs).done
+            partial = [r for s in specs if (r := on_disk.get(s.id) or fresh.get(s.id))]
             self.write(cfg, ctx, partial, False, extra)
             if console is not None:
                 console.print(f"[red]interrupted[/]: {len(partial)} trials on disk in {trials_dir}")

@@ -350,7 +350,7 @@ def run_trial(
                 outcome.regions,
                 outcome.ga_r,
                 outcome.selection,
-                top=3,
+                top=int(cfg.task.get("top", 3)),
             )
         timings = {"scene": t_scene, **outcome.timings_s}
     except Exception as exc:  # a crash in one trial is that trial's failure

@@ -110,6 +110,62 @@ def test_a_bad_database_is_named(
     assert re.search(message, err), err
 
 
+QUERY_CASES = [
+    ("", r"--queries '' names no predicate or formula"),
+    (",,", r"names no predicate or formula"),
+    ("nothere", r"--queries: 'nothere' is not a declared predicate \(hasShape, hasAff\)"),
+    ("hasAff(x", r"<query>:1:9: expected ',' or '\)'"),
+    ("hasAff(x,cut,y)", r"hasAff takes 2 arguments, got 3"),
+    ("hasAff(x,zzz)", r"unknown constant 'zzz' of domain 'aff'"),
+    ("hasAff(x,cut) v hasAff(x,pour)", r"queries must be predicate names or conjunctions"),
+]
+
+
+@pytest.mark.parametrize(
+    ("queries", "message"), QUERY_CASES, ids=[q or "empty" for q, _ in QUERY_CASES]
+)
+def test_a_bad_query_is_named(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], queries: str, message: str
+) -> None:
+    (tmp_path / "in.mln").write_text(MLN_TEXT)
+    (tmp_path / "q.db").write_text("hasShape(x, sphere)\n")
+    args = ["query", "--mln", str(tmp_path / "in.mln"), "--db", str(tmp_path / "q.db")]
+    assert main([*args, "--queries", queries]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and re.search(message, err), err
+
+
+def test_a_grounding_too_large_is_refused_with_its_size(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    values = ", ".join(f"c{i}" for i in range(1000))
+    text = f"thing = {{{values}}}\nrel(thing, thing)\n0 rel(?a,?b) ^ rel(?b,?c) => rel(?a,?c)\n"
+    (tmp_path / "big.mln").write_text(text)
+    (tmp_path / "big.db").write_text("rel(c1, c2)\n")
+    args = ["learn", "--mln", str(tmp_path / "big.mln"), "--db", str(tmp_path / "big.db")]
+    assert main([*args, "-o", str(tmp_path / "o.mln")]) == 2
+    err = capsys.readouterr().err
+    assert "grounding would make 1,000,000,000 ground formulas, over the limit of 20,000,000" in err
+    assert "--max-groundings" in err
+    small = ["learn", "--mln", str(tmp_path / "in.mln"), "--db", str(tmp_path / "in.db")]
+    (tmp_path / "in.mln").write_text(MLN_TEXT)
+    (tmp_path / "in.db").write_text(DB_TEXT)
+    assert main([*small, "-o", str(tmp_path / "o.mln"), "--max-groundings", "3"]) == 2
+    assert "makes 4" in capsys.readouterr().err
+    assert main([*small, "-o", str(tmp_path / "o.mln"), "--max-groundings", "4"]) == 0
+
+
+def test_a_hard_formula_the_training_worlds_break_is_an_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    (tmp_path / "in.mln").write_text(HEAD + "hasShape(?o, cube) => hasAff(?o, cut).\n")
+    (tmp_path / "in.db").write_text(DB_TEXT + "---\nhasShape(x, cube)\nhasAff(x, pour)\n")
+    args = ["learn", "--mln", str(tmp_path / "in.mln"), "--db", str(tmp_path / "in.db")]
+    assert main([*args, "-o", str(tmp_path / "o.mln")]) == 2
+    err = capsys.readouterr().err
+    assert "hard formula 'hasShape(?o,cube) => hasAff(?o,cut)' is false in training world 3" in err
+
+
 ARG_CASES = [
     (["learn", "--maxiter", "0"], "argument --maxiter: expected a whole number of at least 1"),
     (["learn", "--maxiter", "-5"], "argument --maxiter: expected a whole number of at least 1"),

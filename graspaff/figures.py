@@ -150,9 +150,10 @@ def fig5_weights(
 
 
 def table2_figure(results: Mapping[str, Mapping[str, Any]], path: Path) -> None:
-    """Table II as bars: per shape context, detection %, grasp success %, their average and
-    d_h for each labelled result (``{label: robot_trials.json}``), the paper's numbers as
-    black markers."""
+    """Table II as bars: per shape context, detection %, grasp % (on the detected trials, the
+    paper's), their average and d_h for each labelled result (``{label: robot_trials.json}``,
+    the label naming the KB), with 95 % intervals as error bars, n under every bar, a 0 %
+    bar drawn as a visible stub, and the paper's numbers as black markers."""
     from graspaff.metrics import SHAPE_CONTEXTS
     from graspaff.trials.aggregate import PAPER_AVG, PAPER_DETECTION
 
@@ -160,24 +161,57 @@ def table2_figure(results: Mapping[str, Mapping[str, Any]], path: Path) -> None:
     contexts.append("overall")
     labels = list(results)
     panels = (
-        ("detection", "detection %", PAPER_DETECTION),
-        ("grasp", "grasp success %", None),
-        ("avg", "average %", PAPER_AVG),
-        ("d_h", "d_h of the chosen region", None),
+        ("detection", "detection % (expected task)", PAPER_DETECTION, "n"),
+        ("grasp", "grasp % (detected trials)", None, "n_detected_grasp"),
+        ("avg", "average % (detection, grasp)", PAPER_AVG, None),
+        ("d_h", "d_h of the chosen region", None, "n"),
     )
-    fig = Figure(figsize=(11, 6.5))
+    fig = Figure(figsize=(12, 7))
     axes = fig.subplots(2, 2).ravel()
     x = np.arange(len(contexts))
     width = 0.8 / max(len(labels), 1)
-    for ax, (key, title, paper) in zip(axes, panels, strict=True):
+    for ax, (key, title, paper, n_key) in zip(axes, panels, strict=True):
+        top = 105.0
+        if key == "d_h":  # scaled to the largest d_h (at least 0.05), so small ones show
+            highest = [
+                float(s[key])
+                for r in results.values()
+                for s in [r["overall"], *r["per_shape"].values()]
+                if s.get(key) is not None
+            ]
+            top = max(0.05, 1.3 * max(highest, default=0.0))
         for k, label in enumerate(labels):
             r = results[label]
-            vals = []
-            for c in contexts:
-                s = r["overall"] if c == "overall" else r["per_shape"].get(c, {})
-                v = s.get(key)
-                vals.append(np.nan if v is None else float(v))
-            ax.bar(x - 0.4 + width * (k + 0.5), vals, width, label=label)
+            rows = [r["overall"] if c == "overall" else r["per_shape"].get(c, {}) for c in contexts]
+            vals = np.array([np.nan if s.get(key) is None else float(s[key]) for s in rows])
+            lo_hi = [s.get(f"{key}_ci") for s in rows]
+            err = np.array(
+                [
+                    [v - ci[0], ci[1] - v] if ci is not None and np.isfinite(v) else [0.0, 0.0]
+                    for v, ci in zip(vals, lo_hi, strict=True)
+                ]
+            ).T.clip(min=0.0)
+            xs = x - 0.4 + width * (k + 0.5)
+            stub = np.where(vals == 0, top * 0.008, vals)  # a 0 % bar stays visible
+            bars = ax.bar(xs, stub, width, label=label, yerr=err, capsize=2, ecolor="0.3")
+            for bar, v, s in zip(bars, vals, rows, strict=True):
+                if n_key is not None and s.get(n_key) is not None:
+                    ax.annotate(
+                        f"n={s[n_key]}",
+                        (bar.get_x() + bar.get_width() / 2, 0),
+                        xytext=(0, -9),
+                        textcoords="offset points",
+                        ha="center",
+                        fontsize=6,
+                    )
+                if v == 0:
+                    ax.annotate(
+                        "0",
+                        (bar.get_x() + bar.get_width() / 2, top * 0.01),
+                        ha="center",
+                        va="bottom",
+                        fontsize=6,
+                    )
         if paper is not None:
             px = [i for i, c in enumerate(contexts) if c in paper]
             ax.scatter(
@@ -191,11 +225,15 @@ def table2_figure(results: Mapping[str, Mapping[str, Any]], path: Path) -> None:
                 zorder=3,
             )
         ax.set_xticks(x, contexts, fontsize=8)
+        ax.tick_params(axis="x", pad=12)
         ax.set_title(title, fontsize=10)
-        ax.set_ylim(0, 1.0 if key == "d_h" else 105)
+        ax.set_ylim(0, top)
         ax.grid(axis="y", alpha=0.3)
     handles, names = axes[0].get_legend_handles_labels()
     fig.legend(handles, names, loc="lower center", ncol=min(len(names), 6), fontsize=8)
-    fig.suptitle("Table II (simulated) beside the paper", fontsize=11)
-    fig.subplots_adjust(bottom=0.14, hspace=0.35, top=0.9)
+    fig.suptitle(
+        "Table II (simulated) beside the paper; bars: KB/features, error bars: 95 % intervals",
+        fontsize=11,
+    )
+    fig.subplots_adjust(bottom=0.14, hspace=0.45, top=0.9)
     save_atomic(fig, path)

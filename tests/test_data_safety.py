@@ -264,3 +264,43 @@ def test_the_authors_data_imports_and_verifies(ardon2019: Path, tmp_path: Path) 
     stored = import_dataset(ardon2019, home=tmp_path)
     assert sorted(p.name for p in stored.iterdir()) == sorted([*DATASET_FILES, "SHA256SUMS"])
     shutil.rmtree(tmp_path / "datasets")
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (
+            ["embedded", "-o", "w.db", "-n", "0"],
+            "argument -n: expected a whole number of at least 1",
+        ),
+        (["embedded", "-o", "w.db", "--noise", "2"], "argument --noise: expected a number from 0"),
+        (["embedded", "-o", "w.db", "--noise", "nan"], "argument --noise: expected a number"),
+        (["embedded", "-o", "w.db", "--seed", "-1"], "argument --seed: expected a seed of 0 or"),
+        (["import"], "the following arguments are required: source"),
+    ],
+)
+def test_bad_data_arguments_are_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], args: list[str], message: str
+) -> None:
+    with pytest.raises(SystemExit) as stop:
+        data_main(args)
+    assert stop.value.code == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "w.db").exists()
+
+
+@pytest.mark.parametrize(
+    ("source", "message"),
+    [
+        ("file:///nowhere/at/all", r"file:///nowhere/at/all/SHA256SUMS: cannot fetch"),
+        ("bogus://host/data", r"bogus://host/data/SHA256SUMS: cannot fetch"),
+    ],
+)
+def test_an_unreachable_source_url_is_named(
+    home: Path, source: str, message: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    before = snapshot(home)
+    assert data_main(["import", source]) == 2
+    err = capsys.readouterr().err
+    assert re.search(message, err) and "Traceback" not in err
+    assert snapshot(home) == before

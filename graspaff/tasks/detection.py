@@ -10,7 +10,8 @@ shares at that location:
 - **acceptable**: the affordance has a share of at least 0.2 there;
 - **pair**: the affordance is expected and the region is the one the catalogue gives for it.
 
-Two protocols, both reported:
+The worlds are always the embedded catalogue's (``dataset.name`` auto or embedded).  Two
+protocols, both reported:
 
 - **zero_shot**: for each class, the KB learns from ``dataset.n_worlds`` worlds generated
   (``dataset.seed``, ``dataset.noise``) from the other 29 classes, so the class is unseen;
@@ -43,7 +44,7 @@ from omegaconf import DictConfig, OmegaConf
 from rich.table import Table
 
 from graspaff.catalogue import Catalogue, ObjectClass, load_catalogue
-from graspaff.data import embedded_worlds, uses_embedded, write_atomic
+from graspaff.data import embedded_worlds, write_atomic
 from graspaff.hookspecs import SemanticRelation
 from graspaff.metrics import SHAPE_CONTEXT, SHAPE_CONTEXTS, wilson_interval
 from graspaff.registry import ConfigError, RunContext
@@ -179,10 +180,11 @@ class DetectionTask:
             raise ConfigError(
                 f"task.protocols: unknown {unknown}; expected a list drawn from {list(PROTOCOLS)}"
             )
-        if not uses_embedded(cfg.dataset.name, cfg.dataset.path):
+        if cfg.dataset.path or str(cfg.dataset.name) not in ("auto", "embedded"):
             raise ConfigError(
                 "task=detection scores catalogue classes, so it learns from the embedded "
-                "catalogue's worlds: set dataset.name=embedded (the authors' data has no classes)"
+                "catalogue's worlds (the authors' data has no classes): leave dataset.path "
+                "unset and dataset.name auto or embedded"
             )
         perception = self.config.labels
         if perception != "oracle":

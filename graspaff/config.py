@@ -72,10 +72,13 @@ class TrialsConfig:
     over ``scenes`` where the class is found; ``jobs`` local worker processes; shard ``shard`` of
     ``num_shards`` (cluster runs); ``dir``: where the per-trial files go (None: the run dir's
     ``trials/``); ``compare``: extra KBs scored on the same perceived labels, as
-    ``REASONER[:FEATURES]`` (detection and d_h only); ``figures``: a scene figure per trial.
+    ``REASONER[:FEATURES]`` (detection and d_h only); ``figures``: a scene figure per trial;
+    ``protocol``: ``zero_shot`` (each class's KB learns from the other classes' worlds) or
+    ``seen`` (one KB learns from worlds of every class, generator seed ``dataset.seed + 1``).
     """
 
     per_class: int = 25
+    protocol: str = "zero_shot"
     classes: list[str] = field(default_factory=list)
     scenes: list[str] = field(default_factory=lambda: ["kitchen", "dining_room", "office"])
     jobs: int = 2

@@ -330,6 +330,16 @@ def test_failures_are_recorded_and_the_experiment_continues(tmp_path: Path) -> N
     assert (tmp_path / "fig5_weights.png").exists() and (tmp_path / "table2.png").exists()
 
 
+def test_the_seen_protocol_fits_one_kb_on_every_class(tmp_path: Path) -> None:
+    doc, _ = fake_run(tmp_path, FakePlugin(), protocol="seen")
+    assert doc["protocol"] == "seen" and "seen protocol" in doc["kb"]
+    assert {t["kb"]["held_out"] for t in doc["trials"]} == {None}
+    assert all("every class (seen)" in t["kb"]["source"] for t in doc["trials"])
+    assert doc["oracle"] == []
+    with pytest.raises(ConfigError, match=r"trials.protocol='both': expected zero_shot or seen"):
+        fake_run(tmp_path / "bad", FakePlugin(), protocol="both")
+
+
 def test_a_rerun_resumes_and_reruns_corrupt_or_stale_files(tmp_path: Path) -> None:
     plugin = FakePlugin()
     first, _ = fake_run(tmp_path, plugin)

@@ -36,7 +36,7 @@ from graspaff.data import write_atomic
 from graspaff.figures import fig5_weights, table2_figure
 from graspaff.files import remove_stale_temporaries
 from graspaff.metrics import SHAPE_CONTEXT
-from graspaff.registry import RunContext
+from graspaff.registry import ConfigError, RunContext
 from graspaff.trials.aggregate import (
     PAPER_AVG,
     PAPER_DETECTION,
@@ -85,6 +85,8 @@ def _run_parallel(units: Sequence[Unit], jobs: int) -> Iterator[list[dict[str, A
 
 
 def kb_note(cfg: DictConfig) -> str:
+    if uses_embedded(cfg) and cfg.trials.protocol == "seen":
+        return "embedded catalogue, seen protocol: one KB fitted on worlds of every class"
     if uses_embedded(cfg):
         return "embedded catalogue: one KB per class, fitted on worlds of every other class"
     return (
@@ -109,6 +111,7 @@ def summary_doc(
         "reasoner": str(cfg.reasoner.name),
         "features": str(cfg.features.name),
         "kb": kb_note(cfg),
+        "protocol": str(cfg.trials.protocol),
         "oracle": sorted({str(o) for r in records for o in r.get("oracle", [])}),
         "shard": int(cfg.trials.shard),
         "num_shards": int(cfg.trials.num_shards),
@@ -124,6 +127,8 @@ class RobotTrialsTask:
 
     def __call__(self, cfg: DictConfig, ctx: RunContext) -> dict[str, Any]:
         t = cfg.trials
+        if t.protocol not in ("zero_shot", "seen"):
+            raise ConfigError(f"trials.protocol={t.protocol!r}: expected zero_shot or seen")
         t_start = time.perf_counter()
         specs = shard(
             plan_trials(

@@ -79,15 +79,20 @@ def fit_held_out(
     attributes: Sequence[str],
     held_out: str,
 ) -> tuple[SemanticRelation, dict[str, Any]]:
-    """``reasoner`` fitted without ``held_out`` (embedded data) or on the authors' data."""
+    """``reasoner`` fitted without ``held_out`` (embedded data, ``trials.protocol=zero_shot``),
+    on every class (``seen``, generator seed ``dataset.seed + 1``), or on the authors' data."""
     d = cfg.dataset
     embedded = uses_embedded(cfg)
-    others = [c for c in load_catalogue() if c != held_out] if embedded else None
+    seen = str(cfg.trials.get("protocol", "zero_shot")) == "seen"
+    others = [c for c in load_catalogue() if c != held_out] if embedded and not seen else None
+    seed = int(d.seed) + 1 if embedded and seen else int(d.seed)
     worlds, source = resolve_worlds(
-        d.name, d.path, n_worlds=d.n_worlds, seed=d.seed, noise=d.noise, classes=others
+        d.name, d.path, n_worlds=d.n_worlds, seed=seed, noise=d.noise, classes=others
     )
     info: dict[str, Any] = (
-        {"source": f"{source}, without {held_out}", "held_out": held_out}
+        {"source": f"{source}, every class (seen)", "held_out": None}
+        if embedded and seen
+        else {"source": f"{source}, without {held_out}", "held_out": held_out}
         if embedded
         else {
             "source": f"{source} (authors' data: no class identity, so no class is held out)",

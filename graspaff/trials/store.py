@@ -64,6 +64,8 @@ def fingerprint(cfg: DictConfig, compare: Iterable[str] = ()) -> str:
     if isinstance(sim, dict):
         parts["sim"] = {k: v for k, v in sim.items() if k != "output_dir"}
     parts["compare"] = list(compare)
+    trials = cfg.get("trials")
+    parts["protocol"] = str(trials.get("protocol", "zero_shot")) if trials is not None else None
     parts["version"] = RECORD_VERSION
     blob = json.dumps(parts, sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]

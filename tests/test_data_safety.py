@@ -275,7 +275,10 @@ def test_the_authors_data_imports_and_verifies(ardon2019: Path, tmp_path: Path) 
         ),
         (["embedded", "-o", "w.db", "--noise", "2"], "argument --noise: expected a number from 0"),
         (["embedded", "-o", "w.db", "--noise", "nan"], "argument --noise: expected a number"),
-        (["embedded", "-o", "w.db", "--seed", "-1"], "argument --seed: expected a seed of 0 or"),
+        (
+            ["embedded", "-o", "w.db", "--seed", "-1"],
+            "argument --seed: expected a whole number of at least 0",
+        ),
         (["import"], "the following arguments are required: source"),
     ],
 )

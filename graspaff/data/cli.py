@@ -5,28 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from graspaff.argtypes import at_least, share
 from graspaff.data import DatasetError, embedded_worlds, format_worlds, import_dataset, write_atomic
-
-
-def _count(text: str) -> int:
-    value = int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number of at least 1, got {text}")
-    return value
-
-
-def _seed(text: str) -> int:
-    value = int(text)
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected a seed of 0 or more, got {text}")
-    return value
-
-
-def _probability(text: str) -> float:
-    value = float(text)
-    if not 0.0 <= value <= 1.0:
-        raise argparse.ArgumentTypeError(f"expected a number from 0 to 1, got {text}")
-    return value
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -41,9 +21,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     emb = sub.add_parser("embedded", help="write the embedded catalogue's worlds as a pracmln .db")
     emb.add_argument("-o", "--output", required=True)
-    emb.add_argument("-n", type=_count, default=1000, help="worlds to write (at least 1)")
-    emb.add_argument("--seed", type=_seed, default=0)
-    emb.add_argument("--noise", type=_probability, default=0.1, help="from 0 to 1")
+    emb.add_argument("-n", type=at_least(1), default=1000, help="worlds to write (at least 1)")
+    emb.add_argument("--seed", type=at_least(0), default=0)
+    emb.add_argument("--noise", type=share, default=0.1, help="from 0 to 1")
     args = parser.parse_args(argv)
     try:
         if args.command == "import":

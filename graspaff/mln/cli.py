@@ -8,6 +8,8 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from graspaff.argtypes import at_least
+
 from .compiled import compile_mln, split_queries
 from .database import Database, read_databases
 from .errors import MLNError
@@ -15,20 +17,6 @@ from .learn import learn
 from .model import MLN
 
 __all__ = ["main"]
-
-
-def _positive(text: str) -> int:
-    value = int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number of at least 1, got {text}")
-    return value
-
-
-def _non_negative(text: str) -> int:
-    value = int(text)
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected a whole number of at least 0, got {text}")
-    return value
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -49,7 +37,7 @@ def _parser() -> argparse.ArgumentParser:
     common.add_argument("--grammar", default="prac", choices=["prac", "standard"], type=str.lower)
     common.add_argument(
         "--max-groundings",
-        type=_positive,
+        type=at_least(1),
         default=None,
         help="refuse models with more ground formulas (default 20,000,000)",
     )
@@ -59,16 +47,16 @@ def _parser() -> argparse.ArgumentParser:
     lp.add_argument(
         "--prior-sigma", type=float, default=None, help="std of a zero-mean Gaussian prior"
     )
-    lp.add_argument("--maxiter", type=_positive, default=500, help="at least 1")
+    lp.add_argument("--maxiter", type=at_least(1), default=500, help="at least 1")
     qp = sub.add_parser("query", parents=[common], help="marginal probabilities given evidence")
     qp.add_argument(
         "--queries", required=True, help='comma-separated: predicates or formulas, e.g. "p,q(x,?y)"'
     )
     qp.add_argument("--method", default="exact", choices=["exact", "gibbs", "mcsat"])
     qp.add_argument("--seed", type=int, default=0)
-    qp.add_argument("--samples", type=_positive, default=1000)
-    qp.add_argument("--burn-in", type=_non_negative, default=100)
-    qp.add_argument("--chains", type=_positive, default=4)
+    qp.add_argument("--samples", type=at_least(1), default=1000)
+    qp.add_argument("--burn-in", type=at_least(0), default=100)
+    qp.add_argument("--chains", type=at_least(1), default=4)
     qp.add_argument(
         "--open-world", action="store_true", help="no closed-world assumption for non-query atoms"
     )

@@ -169,7 +169,7 @@ def test_a_hard_formula_the_training_worlds_break_is_an_error(
 ARG_CASES = [
     (["learn", "--maxiter", "0"], "argument --maxiter: expected a whole number of at least 1"),
     (["learn", "--maxiter", "-5"], "argument --maxiter: expected a whole number of at least 1"),
-    (["learn", "--maxiter", "many"], "argument --maxiter: invalid _positive value"),
+    (["learn", "--maxiter", "many"], "argument --maxiter: invalid at_least_1 value"),
     (["learn", "--method", "magic"], "argument --method: invalid choice"),
     (["query", "--queries", "hasAff", "--samples", "0"], "argument --samples: expected"),
     (["query", "--queries", "hasAff", "--chains", "0"], "argument --chains: expected"),

@@ -38,20 +38,24 @@ FEATURE_ORDER = ("visual", "categorical", "all_location")
 REASONER_ORDER = ("mln", "svm_kb", "decision_tree", "l1_logistic")
 
 
-def collect(sweep_dir: Path) -> list[dict[str, Any]]:
-    """Every readable job result under ``sweep_dir`` (its job folders, one level down or two)."""
+def job_results(sweep_dir: Path, name: str, keys: Iterable[str]) -> list[dict[str, Any]]:
+    """Every readable ``name`` under ``sweep_dir`` (its job folders, one level down or two)
+    that is a JSON object with ``keys``, in job-folder order, each with its ``job_dir``."""
     results = []
-    for path in sorted(
-        [*sweep_dir.glob(f"*/{RESULT_NAME}"), *sweep_dir.glob(f"*/*/{RESULT_NAME}")]
-    ):
+    for path in sorted([*sweep_dir.glob(f"*/{name}"), *sweep_dir.glob(f"*/*/{name}")]):
         try:
             data = json.loads(path.read_text())
         except (OSError, ValueError):
             continue
-        if isinstance(data, dict) and {"reasoner", "features", "mean_auc", "std_auc"} <= set(data):
+        if isinstance(data, dict) and set(keys) <= set(data):
             data["job_dir"] = str(path.parent.relative_to(sweep_dir))
             results.append(data)
     return results
+
+
+def collect(sweep_dir: Path) -> list[dict[str, Any]]:
+    """Every readable zero-shot job result under ``sweep_dir``."""
+    return job_results(sweep_dir, RESULT_NAME, ("reasoner", "features", "mean_auc", "std_auc"))
 
 
 def _ordered(names: Iterable[str], preferred: Sequence[str]) -> list[str]:
@@ -129,18 +133,7 @@ TRIALS_RESULT = "robot_trials.json"
 
 def collect_trials(sweep_dir: Path) -> list[dict[str, Any]]:
     """Every readable ``robot_trials.json`` under ``sweep_dir`` (one or two levels down)."""
-    results = []
-    for path in sorted(
-        [*sweep_dir.glob(f"*/{TRIALS_RESULT}"), *sweep_dir.glob(f"*/*/{TRIALS_RESULT}")]
-    ):
-        try:
-            data = json.loads(path.read_text())
-        except (OSError, ValueError):
-            continue
-        if isinstance(data, dict) and {"reasoner", "features", "trials"} <= set(data):
-            data["job_dir"] = str(path.parent.relative_to(sweep_dir))
-            results.append(data)
-    return results
+    return job_results(sweep_dir, TRIALS_RESULT, ("reasoner", "features", "trials"))
 
 
 def combine_trials(results: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
@@ -272,19 +265,11 @@ def combine_detection(sweep_dir: Path) -> dict[str, Any] | None:
     """{"rows": {"reasoner/features": {"zero_shot": rates, "seen": rates}}} of the sweep's
     ``detection.json`` files (a later job folder wins); None when there are none."""
     rows: dict[str, dict[str, Any]] = {}
-    for path in sorted(
-        [*sweep_dir.glob(f"*/{DETECTION_RESULT}"), *sweep_dir.glob(f"*/*/{DETECTION_RESULT}")]
-    ):
-        try:
-            data = json.loads(path.read_text())
-        except (OSError, ValueError):
-            continue
-        if not isinstance(data, dict) or not {"reasoner", "features"} <= set(data):
-            continue
+    for data in job_results(sweep_dir, DETECTION_RESULT, ("reasoner", "features")):
         row = {
             p: data[p] for p in ("zero_shot", "seen", "ceiling") if isinstance(data.get(p), dict)
         }
-        row["job_dir"] = str(path.parent.relative_to(sweep_dir))
+        row["job_dir"] = data["job_dir"]
         rows[f"{data['reasoner']}/{data['features']}"] = row
     if not rows:
         return None

@@ -46,6 +46,9 @@ AFFORDANCES: tuple[str, ...] = (
     "to_write",
 )
 REGIONS: tuple[int, ...] = (1, 2, 3)
+#: An instance takes a class's k-th listed material (texture) with the geometric chance
+#: INSTANCE_P (1 - INSTANCE_P)^k, the last one taking the rest (:func:`instance_weights`).
+INSTANCE_P = 0.6
 #: The smallest share of answers that makes an affordance an acceptable task at a location.
 ACCEPTABLE_SHARE = 0.2
 
@@ -59,6 +62,12 @@ SCENE_LOCATIONS: Mapping[str, str] = {
     "living_room": "livingroom",
     "closet": "closet",
 }
+
+
+def instance_weights(n: int) -> list[float]:
+    """The chance of each of ``n`` listed materials (or textures) in a generated instance."""
+    q = 1.0 - INSTANCE_P
+    return [INSTANCE_P * q**i if i < n - 1 else q**i for i in range(n)]
 
 
 class CatalogueError(GraspaffError):
@@ -181,8 +190,8 @@ class Catalogue(Mapping[str, ObjectClass]):
                     region = aff.region
                 else:
                     region = int(rng.choice([r for r in REGIONS if r != region]))
-            material = c.materials[min(rng.geometric(0.6) - 1, len(c.materials) - 1)]
-            texture = c.textures[min(rng.geometric(0.6) - 1, len(c.textures) - 1)]
+            material = c.materials[min(rng.geometric(INSTANCE_P) - 1, len(c.materials) - 1)]
+            texture = c.textures[min(rng.geometric(INSTANCE_P) - 1, len(c.textures) - 1)]
             worlds.append(World(c.values(location, material, texture), aff.name, str(region)))
         return worlds
 

@@ -43,7 +43,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 from rich.table import Table
 
-from graspaff.catalogue import Catalogue, ObjectClass, load_catalogue
+from graspaff.catalogue import Catalogue, ObjectClass, instance_weights, load_catalogue
 from graspaff.data import embedded_worlds, write_atomic
 from graspaff.hookspecs import SemanticRelation
 from graspaff.metrics import SHAPE_CONTEXT, SHAPE_CONTEXTS, wilson_interval
@@ -105,13 +105,6 @@ def score_case(cls: ObjectClass, case: Case, selection: Selection | None) -> dic
     }
 
 
-def _instance_weights(values: Sequence[str]) -> list[float]:
-    """The generator's chance of each listed material (or texture): geometric(0.6), the
-    tail folded into the last."""
-    n = len(values)
-    return [0.6 * 0.4**i if i < n - 1 else 0.4**i for i in range(n)]
-
-
 def bayes_posterior(
     catalogue: Catalogue, values: Mapping[str, str], attributes: Sequence[str]
 ) -> dict[tuple[str, int], float]:
@@ -120,8 +113,8 @@ def bayes_posterior(
     post: dict[tuple[str, int], float] = {}
     for cls in catalogue.values():
         for loc in cls.locations:
-            for m, pm in zip(cls.materials, _instance_weights(cls.materials), strict=True):
-                for t, pt in zip(cls.textures, _instance_weights(cls.textures), strict=True):
+            for m, pm in zip(cls.materials, instance_weights(len(cls.materials)), strict=True):
+                for t, pt in zip(cls.textures, instance_weights(len(cls.textures)), strict=True):
                     v = cls.values(loc, m, t)
                     if any(v[a] != values[a] for a in attributes):
                         continue

@@ -89,16 +89,13 @@ def fit_held_out(
     worlds, source = resolve_worlds(
         d.name, d.path, n_worlds=d.n_worlds, seed=seed, noise=d.noise, classes=others
     )
-    info: dict[str, Any] = (
-        {"source": f"{source}, every class (seen)", "held_out": None}
-        if embedded and seen
-        else {"source": f"{source}, without {held_out}", "held_out": held_out}
-        if embedded
-        else {
-            "source": f"{source} (authors' data: no class identity, so no class is held out)",
-            "held_out": None,
-        }
-    )
+    if not embedded:
+        note = "authors' data: no class identity, so no class is held out"
+        info: dict[str, Any] = {"source": f"{source} ({note})", "held_out": None}
+    elif seen:
+        info = {"source": f"{source}, every class (seen)", "held_out": None}
+    else:
+        info = {"source": f"{source}, without {held_out}", "held_out": held_out}
     kb: SemanticRelation = registries["reasoner"].build(reasoner)
     kb.fit(worlds, list(attributes), np.random.default_rng(int(cfg.seed)))
     info["n_worlds"] = len(worlds)

@@ -146,12 +146,12 @@ def grasp_benchmark(args: argparse.Namespace) -> None:
     from graspaff_perception.frames import finite_cloud
     from graspaff_perception.grasp_pose import DominantPlane, DominantPlaneConfig
     from graspaff_perception.patches import Patches, PatchesConfig
-    from graspaff_sapien.grasp_pose import grasp_pose_from_points
     from graspaff_sapien.scenes import Scene, make_scene_config
     from graspaff_sapien.send import SapienSend, SapienSendConfig
-    from graspaff_sapien.trials import grasp_params, robot_xy
+    from graspaff_sapien.trials import robot_xy
 
     from graspaff.catalogue import load_catalogue
+    from graspaff.grasping import GraspPoseParams, grasp_pose_from_points
     from graspaff.types import GripperPose, NoResult, Region, Regions
 
     cat = load_catalogue()
@@ -208,7 +208,7 @@ def grasp_benchmark(args: argparse.Namespace) -> None:
                             env.region_points_world(region),
                             env.world.support_top,
                             robot_xy(env),
-                            grasp_params(env.world.spec),
+                            GraspPoseParams.for_gripper(env.gripper()),
                             context=env.surface_context(),
                             region=region,
                         )

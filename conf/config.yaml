@@ -9,7 +9,7 @@ defaults:
   - optional perception: cnn  # imageToLabels   (perception=oracle for ground truth)
   - optional regions: patches # regionsFromCloud
   - select: best              # selectGrasp
-  - optional grasp_pose: dominant_plane  # extractGraspPose
+  - optional grasp_pose: antipodal  # extractGraspPose (dominant_plane: the paper's)
   - optional robot: pr2       # robot description
   - optional ik: placo        # inverse kinematics
   - _self_

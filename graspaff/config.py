@@ -90,6 +90,18 @@ class TrialsConfig:
 
 
 @dataclass
+class TriesConfig:
+    """How Algorithm 1 recovers from a failed grasp: at most ``max`` grasps are executed, at
+    most ``per_region`` on one region, over the chosen region's ranked poses (re-observed after
+    each failed try) and then, with ``next_region``, the detected task's next regions in the
+    KB's order.  A pose the robot refuses without moving (unreachable) is not counted."""
+
+    max: int = 4
+    per_region: int = 2
+    next_region: bool = True
+
+
+@dataclass
 class GraspaffConfig:
     """The root of every run's config.  A key not listed here is a typo and fails at once."""
 
@@ -115,8 +127,15 @@ class GraspaffConfig:
     robot: Any = None
     ik: Any = None
     sim: Any = field(default_factory=lambda: {"send": "sapien"})
+    tries: TriesConfig = field(default_factory=TriesConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
     trials: TrialsConfig = field(default_factory=TrialsConfig)
+
+
+def tries_config(cfg: DictConfig) -> TriesConfig:
+    """The run's ``tries`` node as a :class:`TriesConfig`."""
+    t = cfg.tries
+    return TriesConfig(int(t.max), int(t.per_region), bool(t.next_region))
 
 
 def store_configs(registries: Registries, cs: ConfigStore | None = None) -> None:
@@ -151,6 +170,10 @@ def check_values(cfg: DictConfig) -> None:
         _fail("seed", cfg.seed, "a seed of 0 or more")
     if any(int(s) < 0 for s in cfg.seeds):
         _fail("seeds", list(cfg.seeds), "seeds of 0 or more")
+    if int(cfg.tries.max) < 1:
+        _fail("tries.max", cfg.tries.max, "a whole number of at least 1")
+    if int(cfg.tries.per_region) < 1:
+        _fail("tries.per_region", cfg.tries.per_region, "a whole number of at least 1")
     if cfg.region is not None and int(cfg.region) not in REGIONS:
         _fail("region", cfg.region, f"one of {list(REGIONS)} or null")
     if cfg.affordance is not None and cfg.affordance not in AFFORDANCES:

@@ -26,6 +26,8 @@ from graspaff.types import (
     CameraFrame,
     ExecutionResult,
     GraspAffordance,
+    GraspScene,
+    Gripper,
     GripperPose,
     Labels,
     NoResult,
@@ -93,9 +95,16 @@ class SelectGrasp(Protocol):
 
 @runtime_checkable
 class ExtractGraspPose(Protocol):
-    """Stage 5: a gripper pose from the chosen patch."""
+    """Stage 5: gripper poses for the chosen patch, best first.
 
-    def __call__(self, region: Region, frame: CameraFrame) -> GripperPose | NoResult: ...
+    Called as ``stage(region, frame, scene)`` with the chosen patch, the frame it was seen in
+    and a :class:`~graspaff.types.GraspScene` (every patch found, the gripper).  It returns one
+    pose or a ranked list; the pipeline sends the first and, when a try fails, the next (up to
+    ``tries.max``; see :func:`graspaff.pipeline.run_algorithm1`)."""
+
+    def __call__(
+        self, region: Region, frame: CameraFrame, scene: GraspScene
+    ) -> GripperPose | Sequence[GripperPose] | NoResult: ...
 
 
 @runtime_checkable
@@ -105,6 +114,10 @@ class Environment(Protocol):
     def observe(self) -> CameraFrame: ...
 
     def truth(self) -> Mapping[str, Any]: ...
+
+    def gripper(self) -> Gripper:
+        """The gripper of the robot that acts in this world."""
+        ...
 
 
 @runtime_checkable

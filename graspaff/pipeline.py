@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
+from graspaff.config import TriesConfig
 from graspaff.data import resolve_worlds
 from graspaff.hookspecs import (
     Environment,
@@ -32,6 +33,7 @@ from graspaff.types import (
     CameraFrame,
     ExecutionResult,
     GraspAffordance,
+    GraspScene,
     GripperPose,
     Labels,
     NoResult,
@@ -121,12 +123,14 @@ class Outcome:
     labels: Labels | None = None
     regions: Regions | None = None
     ga_r: GraspAffordance | None = None
-    selection: Selection | None = None
+    selection: Selection | None = None  # the last try's (affordance, region)
+    chosen: Selection | None = None  # selectGrasp's first answer, before any next region
     pose: GripperPose | None = None
     result: ExecutionResult | None = None
     failure: NoResult | None = None
     timings_s: dict[str, float] = field(default_factory=dict)
     oracle: list[str] = field(default_factory=list)  # the simulator truth the stages read
+    tries: list[dict[str, Any]] = field(default_factory=list)  # region, stage, reason per try
 
     @property
     def success(self) -> bool:
@@ -171,8 +175,29 @@ class Outcome:
             ),
             "pose": self.pose.as_dict() if self.pose is not None else None,
             "result": result,
+            "chosen_region": self.chosen.region if self.chosen is not None else None,
+            "tries": list(self.tries),
             "timings_s": dict(self.timings_s),
         }
+
+
+#: execution failures after which no other grasp is tried
+FINAL_REASONS = ("unstable", "invalid_pose")
+
+
+def ranked_poses(value: GripperPose | Sequence[GripperPose]) -> list[GripperPose]:
+    """``extractGraspPose``'s answer as a list, best first."""
+    return [value] if isinstance(value, GripperPose) else list(value)
+
+
+def same_grasp(a: GripperPose, b: GripperPose) -> bool:
+    """Whether two poses are one grasp: closing axes and approaches within 20°, tool points
+    within 2 cm (a parallel gripper's closing axis has no sign)."""
+    cos20 = float(np.cos(np.deg2rad(20.0)))
+    closing = abs(float(a.rotation[:, 1] @ b.rotation[:, 1])) > cos20
+    approach = float(a.approach @ b.approach) > cos20
+    near = float(np.linalg.norm(a.position - b.position)) < 0.02
+    return bool(closing and approach and near)
 
 
 def run_algorithm1(
@@ -181,16 +206,28 @@ def run_algorithm1(
     kb: SemanticRelation,
     affordance: str | None = None,
     on_stage: Callable[[str], None] | None = None,
+    tries: TriesConfig | None = None,
 ) -> Outcome:
-    """Algorithm 1 on ``env``; ``on_stage(name)`` is called as each stage starts."""
+    """Algorithm 1 on ``env``; ``on_stage(name)`` is called as each stage starts.
+
+    The pose stage's best pose for the selected region is sent first; a pose the robot refuses
+    without moving (``extra["moved"]`` False) hands over to the next one at once.  When an
+    executed try fails (other than for a reason in :data:`FINAL_REASONS`) the robot has backed
+    off; the scene is observed again, the region re-found and the best pose not tried yet is
+    sent, up to ``tries.per_region`` executed tries on a region and ``tries.max`` in all.  When
+    the region has no pose left (or none at all) and ``tries.next_region`` is set, the detected
+    task's next region is tried, as ``selectGrasp`` ranks the regions left.
+    ``Outcome.selection`` and ``Outcome.result`` are the last try's; every try is listed in
+    ``Outcome.tries``."""
+    tries = tries or TriesConfig()
     out = Outcome(oracle=stages.oracle())
 
-    def timed(name: str, call: Callable[[], Any]) -> Any:
+    def timed(name: str, call: Callable[..., Any], *args: Any) -> Any:
         if on_stage is not None:
             on_stage(name)
         t0 = time.perf_counter()
-        value = call()
-        out.timings_s[name] = time.perf_counter() - t0
+        value = call(*args)
+        out.timings_s[name] = out.timings_s.get(name, 0.0) + time.perf_counter() - t0
         if isinstance(value, NoResult):
             out.failure = value
         return value
@@ -198,26 +235,71 @@ def run_algorithm1(
     out.frame = timed("observe", env.observe)
     frame = out.frame
     assert frame is not None
-    labels = timed("imageToLabels", lambda: stages.perception(frame))
+    labels = timed("imageToLabels", stages.perception, frame)
     if out.failure is not None:
         return out
     out.labels = labels
-    regions = timed("regionsFromCloud", lambda: stages.regions(frame))
+    regions = timed("regionsFromCloud", stages.regions, frame)
     if out.failure is not None:
         return out
     out.regions = regions
-    out.ga_r = timed("semanticRelation", lambda: kb.predict(labels))
+    out.ga_r = timed("semanticRelation", kb.predict, labels)
     assert out.ga_r is not None
     ga_r = out.ga_r
-    selection = timed("selectGrasp", lambda: stages.select(ga_r, regions.labels, affordance))
+    selection = timed("selectGrasp", stages.select, ga_r, regions.labels, affordance)
     if out.failure is not None:
         return out
-    out.selection = selection
-    patch = regions.regions[selection.region]
-    pose = timed("extractGraspPose", lambda: stages.grasp_pose(patch, frame))
-    if out.failure is not None:
-        return out
-    out.pose = pose if pose.region is not None else replace(pose, region=selection.region)
-    pose = out.pose
-    out.result = timed("sendToRobot", lambda: stages.send(pose, env))
-    return out
+    out.selection = out.chosen = selection
+    gripper = env.gripper()
+    left = [r for r in regions.labels if r != selection.region]
+    tried: list[GripperPose] = []
+    executed = 0
+    seen, found = frame, regions
+    while True:
+        region, on_region = selection.region, 0
+        while executed < tries.max and on_region < tries.per_region:
+            patch = found.regions.get(region)
+            if patch is None:
+                out.failure = NoResult("regionsFromCloud", "region lost", f"region {region}")
+                break
+            scene = GraspScene(found, gripper)
+            value = timed("extractGraspPose", stages.grasp_pose, patch, seen, scene)
+            if isinstance(value, NoResult):
+                out.tries.append({"region": region, "stage": value.stage, "reason": value.reason})
+                break
+            fresh = [p for p in ranked_poses(value) if not any(same_grasp(p, t) for t in tried)]
+            moved = False
+            for candidate in fresh:
+                pose = (
+                    candidate if candidate.region is not None else replace(candidate, region=region)
+                )
+                out.selection, out.pose, out.failure = selection, pose, None
+                tried.append(pose)
+                result = timed("sendToRobot", stages.send, pose, env)
+                out.result = result
+                out.tries.append(
+                    {"region": region, "stage": "sendToRobot", "reason": result.reason}
+                )
+                if result.success or result.reason in FINAL_REASONS:
+                    return out
+                moved = result.extra.get("moved", True) is not False
+                if moved:
+                    break
+            if not moved:
+                break  # every pose left was refused without moving
+            executed += 1
+            on_region += 1
+            if executed < tries.max:  # look again: the object may have moved
+                seen = timed("observe", env.observe)
+                again = timed("regionsFromCloud", stages.regions, seen)
+                if isinstance(again, NoResult):
+                    return out
+                found = again
+                out.failure = None
+        if executed >= tries.max or not tries.next_region or not left:
+            return out
+        chosen = stages.select(ga_r, left, selection.affordance)
+        if isinstance(chosen, NoResult):
+            return out
+        selection = replace(chosen, requested=selection.requested)
+        left.remove(selection.region)

@@ -93,9 +93,14 @@ class Region:
 
 @dataclass(frozen=True)
 class Regions:
-    """``regionsFromCloud`` output: the object's grasp patches, by region label."""
+    """``regionsFromCloud`` output: the object's grasp patches, by region label.
+
+    ``object_points`` are the target's observed points the patches were cut from (world) and
+    ``support_z`` the height of the surface it rests on, when the stage found them."""
 
     regions: Mapping[int, Region]
+    object_points: FloatArray | None = None
+    support_z: float | None = None
 
     @property
     def labels(self) -> tuple[int, ...]:
@@ -178,8 +183,38 @@ class GripperPose:
 
 
 @dataclass(frozen=True)
+class Gripper:
+    """What a grasp-pose stage needs to know about the robot's parallel gripper.
+
+    ``max_opening_m``: the widest object the pads straddle; the closed fingertips reach
+    ``tip_reach_m - tip_reach_k * width**2`` past the tool point along the approach (a PR2's
+    fingers swing forward as they close); each pad spans ``pad_half_width_m`` either side of
+    the closing plane and ``pad_length_m`` back from the tool point.  Grasps are approached from
+    ``approach_xy`` (world x, y: the arm's shoulder or the robot's base)."""
+
+    max_opening_m: float
+    tip_reach_m: float
+    tip_reach_k: float = 0.0
+    pad_half_width_m: float = 0.011
+    pad_length_m: float = 0.02
+    approach_xy: tuple[float, float] = (0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class GraspScene:
+    """What ``extractGraspPose`` is given besides the chosen patch and the frame: every patch
+    ``regionsFromCloud`` found (with the object's points and support height) and the gripper."""
+
+    regions: Regions
+    gripper: Gripper
+
+
+@dataclass(frozen=True)
 class ExecutionResult:
-    """``sendToRobot`` output: whether the grasp worked, why not, and what was measured."""
+    """``sendToRobot`` output: whether the grasp worked, why not, and what was measured.
+
+    ``extra["moved"]`` is False when the robot refused the pose without moving (planning found
+    it unreachable or colliding), so another pose can be tried at once."""
 
     success: bool
     reason: str  # "ok", "unreachable", "collision", "slipped", "missed", "unstable", ...

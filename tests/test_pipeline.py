@@ -17,6 +17,8 @@ from graspaff.types import (
     CameraFrame,
     ExecutionResult,
     GraspAffordance,
+    GraspScene,
+    Gripper,
     GripperPose,
     Labels,
     NoResult,
@@ -38,11 +40,18 @@ GA = GraspAffordance(
 
 
 class Env:
+    def __init__(self) -> None:
+        self.observed = 0
+
     def observe(self) -> CameraFrame:
+        self.observed += 1
         return FRAME
 
     def truth(self) -> dict[str, str]:
         return {"object": "mug"}
+
+    def gripper(self) -> Gripper:
+        return Gripper(max_opening_m=0.09, tip_reach_m=0.02)
 
 
 class KB:
@@ -58,7 +67,7 @@ class KB:
 def stages(**failing: NoResult) -> Stages:
     patches = Regions({1: Region(1, np.zeros((5, 3))), 2: Region(2, np.ones((5, 3)))})
 
-    def pose(region: Region, frame: CameraFrame) -> GripperPose | NoResult:
+    def pose(region: Region, frame: CameraFrame, scene: GraspScene) -> GripperPose | NoResult:
         return failing.get("pose") or GripperPose(region.points.mean(axis=0), np.eye(3))
 
     return Stages(
@@ -109,7 +118,7 @@ def test_the_record_names_the_simulator_truth_the_stages_read() -> None:
         perception=TrueLabels(),
         regions=MaskedRegions(),
         select=BestRegion(BestConfig()),
-        grasp_pose=lambda region, frame: GripperPose(np.zeros(3), np.eye(3)),
+        grasp_pose=lambda region, frame, scene: GripperPose(np.zeros(3), np.eye(3)),
         send=lambda pose, env: ExecutionResult(True, "ok"),
     )
     assert run_algorithm1(Env(), oracle, KB()).as_dict()["oracle"] == ["labels", "segmentation"]
@@ -157,3 +166,84 @@ def test_main_job_runs_algorithm1_in_the_office(tmp_path: Path) -> None:
     assert run["ga_r"] and run["result"]["reason"]
     assert (tmp_path / "scene.png").stat().st_size > 10_000
     assert "outcome:" in done.stdout
+
+
+def _turned(position: float, degrees: float) -> GripperPose:
+    a = np.deg2rad(degrees)
+    rot = np.array([[0.0, -np.sin(a), np.cos(a)], [0.0, np.cos(a), np.sin(a)], [-1.0, 0.0, 0.0]])
+    return GripperPose(np.full(3, position), rot)
+
+
+class Sender:
+    """Fails the first ``failures`` tries with ``reason``, then holds the pose's region."""
+
+    def __init__(self, failures: int, reason: str = "missed") -> None:
+        self.failures, self.reason = failures, reason
+        self.sent: list[GripperPose] = []
+
+    def __call__(self, pose: GripperPose, env: object) -> ExecutionResult:
+        self.sent.append(pose)
+        if len(self.sent) <= self.failures:
+            return ExecutionResult(False, self.reason)
+        return ExecutionResult(True, "ok", lift_height_m=0.1, contact_region=pose.region)
+
+
+def retry_stages(send: Sender, poses: dict[int, list[GripperPose] | NoResult]) -> Stages:
+    patches = Regions({1: Region(1, np.zeros((5, 3))), 2: Region(2, np.ones((5, 3)))})
+    return Stages(
+        perception=lambda frame: Labels.certain({"shape": "cylinder"}),
+        regions=lambda frame: patches,
+        select=BestRegion(BestConfig()),
+        grasp_pose=lambda region, frame, scene: poses[region.label],
+        send=send,
+    )
+
+
+def test_a_failed_try_sends_the_next_ranked_pose_after_looking_again() -> None:
+    ranked = [_turned(1.0, 0.0), _turned(1.0, 5.0), _turned(1.0, 60.0)]
+    send, env = Sender(failures=1), Env()
+    out = run_algorithm1(env, retry_stages(send, {2: ranked}), KB())
+    # the second pose is the first one again (5 degrees off): the third is sent
+    assert [p.rotation[1, 1] for p in send.sent] == [
+        ranked[0].rotation[1, 1],
+        ranked[2].rotation[1, 1],
+    ]
+    assert out.success and env.observed == 2
+    assert [t["reason"] for t in out.tries] == ["missed", "ok"]
+    assert out.as_dict()["tries"][1] == {"region": 2, "stage": "sendToRobot", "reason": "ok"}
+
+
+def test_tries_stop_at_the_limit_and_at_a_final_failure() -> None:
+    from graspaff.config import TriesConfig
+
+    ranked = [_turned(1.0, a) for a in (0.0, 45.0, 90.0, 135.0)]
+    send = Sender(failures=9)
+    out = run_algorithm1(Env(), retry_stages(send, {2: ranked}), KB(), tries=TriesConfig(max=2))
+    assert len(send.sent) == 2 and not out.success
+    unstable = Sender(failures=9, reason="unstable")
+    run_algorithm1(Env(), retry_stages(unstable, {2: ranked}), KB())
+    assert len(unstable.sent) == 1
+
+
+def test_a_region_without_a_pose_hands_over_to_the_tasks_next_region() -> None:
+    send = Sender(failures=0)
+    none = NoResult("extractGraspPose", "too_wide", "12 cm")
+    out = run_algorithm1(Env(), retry_stages(send, {2: none, 1: [_turned(0.0, 0.0)]}), KB())
+    # to_pour is detected (0.7); its best region 2 has no grasp, so region 1 is held
+    assert out.success and out.selection is not None
+    assert (out.selection.affordance, out.selection.region) == ("to_pour", 1)
+    assert out.tries[0] == {"region": 2, "stage": "extractGraspPose", "reason": "too_wide"}
+    assert out.failure is None
+
+
+def test_without_next_region_the_pose_failure_is_the_outcome() -> None:
+    from graspaff.config import TriesConfig
+
+    none = NoResult("extractGraspPose", "too_wide", "12 cm")
+    out = run_algorithm1(
+        Env(),
+        retry_stages(Sender(0), {2: none, 1: [_turned(0.0, 0.0)]}),
+        KB(),
+        tries=TriesConfig(next_region=False),
+    )
+    assert not out.success and out.failure == none and out.result is None

@@ -29,6 +29,7 @@ from graspaff.trials.plan import plan_trials, shard
 from graspaff.types import (
     CameraFrame,
     ExecutionResult,
+    Gripper,
     GripperPose,
     Labels,
     NoResult,
@@ -169,6 +170,9 @@ class FakeEnv:
     def observe(self) -> CameraFrame:
         return self.frame
 
+    def gripper(self) -> Gripper:
+        return Gripper(max_opening_m=0.09, tip_reach_m=0.02)
+
     def truth(self) -> dict[str, Any]:
         return {
             **self.values,
@@ -252,7 +256,7 @@ class FakePlugin:
         register(
             "fake",
             lambda config: (
-                lambda patch, frame: GripperPose(
+                lambda patch, frame, scene: GripperPose(
                     np.array([float(patch.label), 0.0, 0.0]), np.eye(3)
                 )
             ),

@@ -18,6 +18,7 @@ from omegaconf import DictConfig
 from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from graspaff.config import tries_config
 from graspaff.data import write_atomic
 from graspaff.figures import scene_figure
 from graspaff.pipeline import Outcome, build_stages, fit_kb, run_algorithm1
@@ -65,7 +66,7 @@ class PipelineTask:
             scene.build(robot=robot, ik=ik)
             env = scene.initialize(int(cfg.seed), cfg.object)
             timings["scene"] = time.perf_counter() - t0
-            outcome = run_algorithm1(env, stages, kb, cfg.affordance, on_stage)
+            outcome = run_algorithm1(env, stages, kb, cfg.affordance, on_stage, tries_config(cfg))
         timings.update(outcome.timings_s)
         timings["total"] = time.perf_counter() - t_start
         outcome.timings_s = timings

@@ -9,13 +9,14 @@ no class identity; the KB is then fitted on all of it and the run says so.
 
 Detection.  The trial's affordance is judged against the catalogue's shares at the trial's
 location: ``detection`` when it is the expected task (the largest share), ``acceptable`` when
-its share is at least 0.2, ``pair`` when it is expected and the chosen region is the
-catalogue's region for it.
+its share is at least 0.2, ``pair`` when it is expected and the region ``selectGrasp`` chose
+for it first (``chosen_region``) is the catalogue's region for it.
 
-Success.  A trial's grasp succeeds when ``sendToRobot`` lifted and held the object
-(``ExecutionResult.success``, judged by the simulator with its own region check turned off),
-the pads held the *chosen* region (``contact_region``) and the chosen region's d_h < 0.2,
-against the region as the camera saw it (:class:`RegionScorer`).
+Success.  A trial's grasp succeeds when the last try (``tries``: the pipeline may try further
+poses and the task's next regions, see :func:`graspaff.pipeline.run_algorithm1`) lifted and
+held the object (``ExecutionResult.success``, judged by the simulator with its own region check
+turned off), the pads held the region that try was for (``contact_region``) and that region's
+d_h < 0.2, against the region as the camera saw it (:class:`RegionScorer`).
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ import yaml
 from omegaconf import DictConfig, OmegaConf
 
 from graspaff.catalogue import load_catalogue
+from graspaff.config import tries_config
 from graspaff.data import resolve_worlds
 from graspaff.data import uses_embedded as data_uses_embedded
 from graspaff.figures import scene_figure
@@ -241,7 +243,8 @@ def judge(
     """The trial's record fields that judge ``outcome`` (see the module docstring)."""
     sel = outcome.selection
     aff = predicted_affordance(sel, outcome.ga_r)
-    task = judge_task(truth, aff, sel.region if sel is not None else None)
+    chosen = outcome.chosen
+    task = judge_task(truth, aff, chosen.region if chosen is not None else None)
     d_h = score(sel.region if sel is not None else None)
     grasp: bool | None
     failure: dict[str, Any] | None = None
@@ -325,7 +328,7 @@ def run_trial(
         env = scene.initialize(spec.seed, spec.object_class)
         truth = judge_truth(env, spec.object_class)
         t_scene = time.perf_counter() - t0
-        outcome = run_algorithm1(env, stages, kb, cfg.affordance)
+        outcome = run_algorithm1(env, stages, kb, cfg.affordance, tries=tries_config(cfg))
         camera = outcome.frame.extrinsics[:3, 3] if outcome.frame is not None else None
         score = RegionScorer(
             outcome.regions, truth, np.asarray(camera), spec.seed, frame=outcome.frame
@@ -341,6 +344,8 @@ def run_trial(
             regions=plain["regions"],
             ga_r=plain["ga_r"],
             selected=plain["selected"],
+            chosen_region=plain["chosen_region"],
+            tries=plain["tries"],
             pose=plain["pose"],
             result=_result_dict(outcome),
             **judged,

@@ -21,7 +21,7 @@ from graspaff.data import write_atomic
 from graspaff.trials.plan import TrialSpec
 
 #: Bumped when the trial record changes incompatibly.
-RECORD_VERSION = 2
+RECORD_VERSION = 3
 REQUIRED = (
     "id",
     "class",
@@ -46,6 +46,7 @@ FINGERPRINT_KEYS = (
     "robot",
     "ik",
     "sim",
+    "tries",
     "seed",
     "affordance",
 )

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from graspaff.registry import ConfigError
-from graspaff.types import CameraFrame, FloatArray, GripperPose, NoResult, Region
+from graspaff.types import CameraFrame, FloatArray, GraspScene, GripperPose, NoResult, Region
 from graspaff_perception.frames import finite_cloud, grid_cloud
 from graspaff_perception.geometry import (
     Plane,
@@ -109,9 +109,11 @@ class DominantPlane:
         self.up = np.asarray(config.up, dtype=np.float64)
         self.up /= np.linalg.norm(self.up)
 
-    def __call__(self, region: Region, frame: CameraFrame) -> GripperPose | NoResult:
+    def __call__(
+        self, region: Region, frame: CameraFrame, scene: GraspScene | None = None
+    ) -> GripperPose | NoResult:
         try:
-            return self._pose(region, frame)
+            return self._pose(region, frame, scene)
         except Exception as exc:  # never let an exception escape the stage
             return NoResult(STAGE, "internal error", f"{type(exc).__name__}: {exc}")
 
@@ -126,8 +128,16 @@ class DominantPlane:
             return NoResult(STAGE, "no plane", "RANSAC found no plane in the patch")
         return pca_plane(points[found[1]]) if found[1].sum() >= 3 else found[0]
 
-    def _scene(self, frame: CameraFrame, patch: FloatArray) -> _Scene:
+    def _scene(
+        self, frame: CameraFrame, patch: FloatArray, given: GraspScene | None = None
+    ) -> _Scene:
         camera = np.asarray(frame.extrinsics, dtype=np.float64)[:3, 3]
+        found = given.regions if given is not None else None
+        if found is not None and found.object_points is not None:
+            obj = finite_points(found.object_points)
+            if found.support_z is not None:
+                return _Scene(camera, obj, float(found.support_z))
+            return _Scene(camera, obj, self._support_z(frame, obj, True))
         obj, masked = patch, False
         seg = np.asarray(frame.segmentation)
         depth = np.asarray(frame.depth)
@@ -186,7 +196,9 @@ class DominantPlane:
         return None
 
     # -- the stage ---------------------------------------------------------------------------
-    def _pose(self, region: Region, frame: CameraFrame) -> GripperPose | NoResult:
+    def _pose(
+        self, region: Region, frame: CameraFrame, given: GraspScene | None
+    ) -> GripperPose | NoResult:
         c = self.config
         points = finite_points(region.points)
         if len(points) < c.min_points:
@@ -196,7 +208,7 @@ class DominantPlane:
         plane = self._fit(points)
         if isinstance(plane, NoResult):
             return plane
-        scene = self._scene(frame, points)
+        scene = self._scene(frame, points, given)
         centroid = points.mean(axis=0)
         normal = plane.normal.copy()
         if region.normal is not None and np.all(np.isfinite(region.normal)):

@@ -1169,7 +1169,10 @@ class Patches:
             )
         info["point_labels"] = point_labels
         eye = frame.extrinsics[:3, 3]
-        return regions_from_labels(pts, point_labels, eye, self.config.min_region_points), info
+        found = regions_from_labels(
+            pts, point_labels, eye, self.config.min_region_points, target.support_z
+        )
+        return found, info
 
     def label(
         self, target: Target, eye: FloatArray
@@ -1255,10 +1258,15 @@ def keep_regions(
 
 
 def regions_from_labels(
-    points: FloatArray, labels: npt.NDArray[np.int64], eye: FloatArray, min_points: int
+    points: FloatArray,
+    labels: npt.NDArray[np.int64],
+    eye: FloatArray,
+    min_points: int,
+    support_z: float | None = None,
 ) -> Regions | NoResult:
     """One :class:`Region` per label 1-3 with at least ``min_points`` points: its points, its
-    PCA plane's centroid and normal (turned towards the camera at ``eye``)."""
+    PCA plane's centroid and normal (turned towards the camera at ``eye``); the object's
+    ``points`` and ``support_z`` go with them."""
     regions: dict[int, Region] = {}
     for r in (1, 2, 3):
         rp = points[labels == r]
@@ -1269,7 +1277,7 @@ def regions_from_labels(
         regions[r] = Region(label=r, points=rp, normal=normal, centroid=plane.centroid)
     if not regions:
         return NoResult(STAGE, "no patches", "no region had enough points")
-    return Regions(regions)
+    return Regions(regions, object_points=points, support_z=support_z)
 
 
 def clean_components(

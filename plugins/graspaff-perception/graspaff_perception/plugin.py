@@ -25,8 +25,10 @@ def register_regions_from_cloud(register: Register) -> None:
 
 @hookimpl
 def register_extract_grasp_pose(register: Register) -> None:
+    from graspaff_perception.antipodal import Antipodal, AntipodalConfig
     from graspaff_perception.grasp_pose import DominantPlane, DominantPlaneConfig
 
+    register("antipodal", Antipodal, AntipodalConfig)
     register("dominant_plane", DominantPlane, DominantPlaneConfig)
 
 

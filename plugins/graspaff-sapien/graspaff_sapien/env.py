@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from graspaff.types import CameraFrame, FloatArray
+from graspaff.types import CameraFrame, FloatArray, Gripper
 from graspaff_sapien.objects import ObjectModel, RenderStyle
 from graspaff_sapien.robots import RobotSpec, load_sapien_robot, rest_qpos, set_drive_targets
 
@@ -320,12 +320,8 @@ class SapienEnvironment:
         set_drive_targets(robot, q)
         cfg = scene_def.config
         _lo, _hi = world.support_box
-        x = cfg.support_x + float(rng.uniform(0.2, 0.27))
-        y = (
-            float(rng.uniform(-0.28, -0.12))
-            if world.spec.name == "pr2"
-            else float(rng.uniform(-0.1, 0.1))
-        )
+        x = cfg.support_x + float(rng.uniform(*world.spec.object_x_m))
+        y = float(rng.uniform(*world.spec.object_y_m))
         nominal, spread = object_yaw_range(model)
         yaw = nominal + float(rng.uniform(-spread, spread))
         self.initial_pose = yaw_matrix(x, y, world.support_top + 0.0005, yaw)
@@ -404,6 +400,10 @@ class SapienEnvironment:
         """The head camera's RGB, depth (m), segmentation (entity ids) and calibration."""
         return self._frame(self.world.head_camera)
 
+    def gripper(self) -> Gripper:
+        """The robot's gripper, approached from its shoulder where the base stands now."""
+        return self.world.spec.gripper_geometry(np.asarray(self.world.base_pose, dtype=float))
+
     def overview(self) -> CameraFrame:
         return self._frame(self.world.overview_camera)
 
@@ -461,7 +461,7 @@ class SapienEnvironment:
         """The object's surface samples (world, current pose) with their region labels."""
         import trimesh
 
-        from graspaff_sapien.grasp_pose import SurfaceContext
+        from graspaff.grasping import SurfaceContext
 
         mesh, labels = self.model.mesh()
         pts, faces = trimesh.sample.sample_surface(mesh, n, seed=self.seed)

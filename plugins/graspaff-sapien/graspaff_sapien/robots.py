@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from graspaff.data import write_atomic
-from graspaff.types import FloatArray
+from graspaff.types import FloatArray, Gripper
 
 PREP_VERSION = "3"
 
@@ -77,6 +77,8 @@ class GripperSpec:
     # tip_reach_m - tip_reach_k * width^2 (the PR2's fingers swing forward as they close).
     tip_reach_m: float
     tip_reach_k: float = 0.0
+    pad_half_width_m: float = 0.011  # each pad's extent either side of the closing plane
+    pad_length_m: float = 0.02  # each pad's extent back from the tool point
 
 
 @dataclass(frozen=True)
@@ -101,7 +103,30 @@ class RobotSpec:
     arm_damping: float = 200.0
     arm_force_limit: float = 300.0
     link_count_hint: int = 0
+    # links kept clear of the support along planned paths: the arm (always) and the hand's
+    # tool point and fingertips (outside the final approach)
+    arm_check_links: tuple[str, ...] = ()
+    tip_check_links: tuple[str, ...] = ()
+    elbow_link: str | None = None  # IK solutions with this link near the support are rejected
+    # where grasps are approached from, in the base frame (x, y): the arm's shoulder
+    shoulder_xy: tuple[float, float] = (0.0, 0.0)
+    # where episodes put the object, in the base frame: x beyond the support's near edge, y
+    object_x_m: tuple[float, float] = (0.2, 0.27)
+    object_y_m: tuple[float, float] = (-0.1, 0.1)
     extra: Mapping[str, Any] = field(default_factory=dict)
+
+    def gripper_geometry(self, base_pose: FloatArray) -> Gripper:
+        """The gripper as the grasp-pose stages see it, for the robot's base at ``base_pose``."""
+        g = self.gripper
+        xy = base_pose[:2, 3] + base_pose[:2, :2] @ np.asarray(self.shoulder_xy, dtype=float)
+        return Gripper(
+            max_opening_m=g.max_opening_m,
+            tip_reach_m=g.tip_reach_m,
+            tip_reach_k=g.tip_reach_k,
+            pad_half_width_m=g.pad_half_width_m,
+            pad_length_m=g.pad_length_m,
+            approach_xy=(float(xy[0]), float(xy[1])),
+        )
 
 
 # -- configs (the Hydra schemas of robot=pr2 / robot=panda) --------------------------------------
@@ -213,6 +238,20 @@ def pr2_spec(cfg: PR2Config | None = None) -> RobotSpec:
         gripper=gripper,
         camera_link="head_plate_frame",
         camera_offset=_camera_pose((0.0, 0.0, 0.05)),
+        arm_check_links=(
+            "r_elbow_flex_link",
+            "r_forearm_link",
+            "r_wrist_flex_link",
+            "r_gripper_palm_link",
+        ),
+        tip_check_links=(
+            "r_gripper_tool_frame",
+            "r_gripper_l_finger_tip_link",
+            "r_gripper_r_finger_tip_link",
+        ),
+        elbow_link="r_elbow_flex_link",
+        shoulder_xy=(0.0, -0.188),  # the right arm's shoulder
+        object_y_m=(-0.28, -0.12),  # in front of the right arm
         drop_links=(
             "r_gripper_l_parallel_link",
             "r_gripper_r_parallel_link",
@@ -275,6 +314,9 @@ def panda_spec(cfg: PandaConfig | None = None) -> RobotSpec:
         camera_link="panda_link0",  # a fixed "head" camera above and behind the base
         camera_offset=_camera_pose((-0.1, 0.0, 0.75), pitch=0.75),
         base_xyz=(0.05, 0.0, cfg.pedestal_height),
+        arm_check_links=("panda_link4", "panda_link5", "panda_link6", "panda_hand"),
+        tip_check_links=("panda_hand_tcp", "panda_leftfinger", "panda_rightfinger"),
+        elbow_link="panda_link4",
         arm_stiffness=2000.0,
         arm_damping=150.0,
         arm_force_limit=200.0,

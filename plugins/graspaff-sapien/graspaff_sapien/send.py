@@ -29,14 +29,6 @@ from graspaff.data import write_atomic
 from graspaff.types import ExecutionResult, FloatArray, GripperPose
 from graspaff_sapien.robots import set_drive_targets
 
-ARM_CHECK_LINKS = {
-    "pr2": ("r_elbow_flex_link", "r_forearm_link", "r_wrist_flex_link", "r_gripper_palm_link"),
-    "panda": ("panda_link4", "panda_link5", "panda_link6", "panda_hand"),
-}
-
-
-ELBOW_LINK = {"pr2": "r_elbow_flex_link", "panda": "panda_link4"}
-
 
 @dataclass
 class SendConfig:
@@ -90,14 +82,9 @@ def _fail(reason: str, t0: float, detail: str = "", **extra: Any) -> ExecutionRe
         False,
         reason,
         timings_s={"plan": time.perf_counter() - t0},
-        extra={"detail": detail, **extra},
+        extra={"detail": detail, "moved": False, **extra},
     )
 
-
-TIP_CHECK_LINKS = {
-    "pr2": ("r_gripper_tool_frame", "r_gripper_l_finger_tip_link", "r_gripper_r_finger_tip_link"),
-    "panda": ("panda_hand_tcp", "panda_leftfinger", "panda_rightfinger"),
-}
 
 #: segments that end at these waypoints are the final approach: the hand goes low by design
 FINAL_APPROACH = ("approach", "grasp")
@@ -193,7 +180,7 @@ def _plan_one(
         ("start", start_q, base @ ik.fk(spec, start_q))
     ]
     seed: dict[str, float] | None = None
-    elbow = ELBOW_LINK.get(spec.name)
+    elbow = spec.elbow_link
 
     def elbow_up(q: dict[str, float]) -> bool:
         if elbow is None:
@@ -225,8 +212,8 @@ def _plan_one(
     # fingertips) too, except on the final approach, which goes low by design
     top = world.support_top
     lo, hi = world.support_box
-    links = ARM_CHECK_LINKS.get(spec.name, ())
-    tips = TIP_CHECK_LINKS.get(spec.name, ())
+    links = spec.arm_check_links
+    tips = spec.tip_check_links
     for (la, qa, _), (lb, qb, _) in itertools.pairwise(waypoints):
         check = [(lk, cfg.support_clearance_m) for lk in links]
         if lb not in FINAL_APPROACH and not lb.startswith("lift"):

@@ -1,7 +1,7 @@
 """Grasping a ground-truth region with retries over alternative grasps (task and benchmark).
 
 :func:`grasp_region` computes the candidate grasps of the region from the ground-truth patch
-and the object's labelled surface (:func:`graspaff_sapien.grasp_pose.grasp_candidates`) and
+and the object's labelled surface (:func:`graspaff.grasping.grasp_candidates`) and
 sends the best one.  When a try fails for a reason a planner can act on (unreachable, a
 predicted or real collision, a miss, a slip, the wrong region held), the arm has backed out to
 rest (``SapienSendConfig.retreat``) and the candidates are recomputed from the object's pose as
@@ -15,30 +15,16 @@ from typing import Any
 
 import numpy as np
 
+from graspaff.grasping import GraspPoseParams, grasp_candidates
 from graspaff.types import ExecutionResult, FloatArray, GripperPose, NoResult
-from graspaff_sapien.grasp_pose import GraspPoseParams, grasp_candidates
-from graspaff_sapien.robots import RobotSpec
 
 #: failures after which another grasp is not worth trying
 FINAL_REASONS = ("unstable", "invalid_pose")
 
 
-def grasp_params(spec: RobotSpec) -> GraspPoseParams:
-    """Grasp-pose parameters matching the robot's gripper."""
-    g = spec.gripper
-    return GraspPoseParams(
-        max_width_m=min(0.085, g.max_opening_m - 0.005),
-        fingertip_reach_m=g.tip_reach_m,
-        fingertip_reach_k=g.tip_reach_k,
-    )
-
-
 def robot_xy(env: Any) -> FloatArray:
-    """Where grasps are approached from: the right shoulder (PR2) or the base."""
-    base = env.world.base_pose
-    if env.world.spec.name == "pr2":
-        return np.asarray(base[:2, 3] + base[:2, :2] @ np.array([0.0, -0.188]), dtype=float)
-    return np.asarray(base[:2, 3], dtype=float)
+    """Where grasps are approached from (the robot spec's shoulder)."""
+    return np.asarray(env.gripper().approach_xy, dtype=float)
 
 
 def _same(a: GripperPose, b: GripperPose) -> bool:
@@ -56,11 +42,11 @@ def grasp_region(
     params: GraspPoseParams | None = None,
 ) -> tuple[ExecutionResult, GripperPose | NoResult]:
     """Grasp ``region`` of the episode's object; returns the last result and its pose."""
-    params = params or grasp_params(env.world.spec)
+    params = params or GraspPoseParams.for_gripper(env.gripper())
     tried: list[GripperPose] = []
     attempts: list[dict[str, Any]] = []
     result: ExecutionResult | None = None
-    pose: GripperPose | NoResult = NoResult("extract_grasp_pose", "empty_region")
+    pose: GripperPose | NoResult = NoResult("extractGraspPose", "empty_region")
     steps = 0
     sim = 0.0
     for _ in range(max(1, max_attempts)):

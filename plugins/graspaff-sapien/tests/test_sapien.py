@@ -15,7 +15,6 @@ pytest.importorskip("sapien")
 pytest.importorskip("placo")
 
 import graspaff_sapien.plugin as sapien_plugin
-from graspaff_sapien.grasp_pose import GraspPoseParams, grasp_pose_from_points
 from graspaff_sapien.ik import PlacoIK, PlacoIKConfig
 from graspaff_sapien.objects import build_object
 from graspaff_sapien.robots import (
@@ -30,6 +29,7 @@ from graspaff_sapien.scenes import Scene, make_scene_config
 from graspaff_sapien.send import SapienSend, SapienSendConfig
 from graspaff_sapien.trials import grasp_region, robot_xy
 
+from graspaff.grasping import GraspPoseParams, grasp_pose_from_points
 from graspaff.plugins import get_plugin_manager, load_registries
 from graspaff.registry import RunContext, UnknownImplementation
 from graspaff.types import GripperPose

@@ -1,18 +1,22 @@
-"""A simple grasp pose from a region's points (dominant plane / PCA), for ground-truth runs.
+"""Candidate grasps from a patch and a labelled surface: the geometry every grasp planner here
+shares.  Conventions follow :class:`graspaff.types.GripperPose`: rotation columns are the
+approach (x), the closing axis (y) and z = x x y.
 
-This is the helper the ``grasp_episode`` task and the benchmark use with the ground-truth patch;
-the perception ``extractGraspPose`` plugin replaces it in the full pipeline.  Conventions follow
-:class:`graspaff.types.GripperPose`: rotation columns are the approach (x), the closing axis (y)
-and z = x x y.
+:func:`grasp_candidates` is given the patch to hold and, optionally, the object's surface with
+region labels and outward normals (:class:`SurfaceContext`).  The surface is either the
+simulator's labelled mesh (``graspaff_sapien``'s planner for ground-truth runs) or what the camera
+saw, labelled by ``regionsFromCloud`` (``grasp_pose=antipodal``).
 
 * Ring-like patches (a rim: the centroid lies far from every point) get a top pinch on the wall
   at the point nearest the robot, closing radially.
-* Otherwise the patch's horizontal principal axes give its narrow width.  A tall patch standing
-  well above the support is grasped from the side (approach from the robot, tilted down a
-  little so the forearm stays above the support), closing horizontally across it; a low or
-  flat patch from the top, closing across its narrow horizontal axis.
+* A tall patch standing well above the support is grasped from the side (approach from the
+  robot, tilted down a little so the forearm stays above the support), closing horizontally
+  across it.
+* Otherwise top grasps: for scanned horizontal closing directions, the chord the pads would
+  close on (the surface within the pads' footprint and height band, not only the patch) must fit
+  the gripper, face the pads at both ends (antipodal) and end in the target region.
 * A patch wider than the gripper opening in every candidate direction gives
-  ``NoResult("extract_grasp_pose", "too_wide")``.
+  ``NoResult("extractGraspPose", "too_wide")``.
 """
 
 from __future__ import annotations
@@ -21,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from graspaff.types import FloatArray, GripperPose, NoResult
+from graspaff.types import FloatArray, Gripper, GripperPose, NoResult
 
 
 @dataclass(frozen=True)
@@ -35,6 +39,7 @@ class GraspPoseParams:
     fingertip_reach_k: float = 1.87
     pad_half_width_m: float = 0.011  # half the pad's extent across the closing axis
     antipodal_cos: float = 0.8  # mean |normal . closing axis| at each end of the chord
+    contact_max_tilt: float = 0.7  # |normal_z| below this: a face a pad can press on
     pad_up_m: float = 0.02  # the pad's extent back from the tool point along the approach
     min_contact_fraction: float = 0.6  # of the chord's end points in the target region
     directions: int = 24  # horizontal closing directions scanned for top grasps
@@ -45,8 +50,22 @@ class GraspPoseParams:
     side_tilt_rad: float = 0.26  # approach tilted down by this much on side grasps
     pre_grasp_offset_m: float = 0.10
     rim_depth_m: float = 0.012  # how far below a rim's top the pads close
+    rim_max_height_m: float = 0.04  # a ring-shaped patch taller than this is a wall
     thin_width_m: float = 0.03  # features this narrow (and not taller than below) get top pinches
     thin_max_height_m: float = 0.09
+
+    @classmethod
+    def for_gripper(cls, gripper: Gripper, **overrides: float) -> GraspPoseParams:
+        """The parameters that match ``gripper`` (``overrides`` for any other field)."""
+        fields = {
+            "max_width_m": min(0.085, gripper.max_opening_m - 0.005),
+            "fingertip_reach_m": gripper.tip_reach_m,
+            "fingertip_reach_k": gripper.tip_reach_k,
+            "pad_half_width_m": gripper.pad_half_width_m,
+            "pad_up_m": gripper.pad_length_m,
+            **overrides,
+        }
+        return cls(**fields)  # type: ignore[arg-type]
 
     def reach(self, width: float) -> float:
         return max(self.fingertip_reach_m - self.fingertip_reach_k * width * width, 0.0)
@@ -78,6 +97,15 @@ def _thin_top(horiz: FloatArray, hz: float, p: GraspPoseParams) -> bool:
     if len(horiz) < 3 or hz > p.thin_max_height_m:
         return False
     return _narrowest(horiz)[1] <= p.thin_width_m
+
+
+def _ring(horiz: FloatArray, radial: FloatArray, hz: float, p: GraspPoseParams) -> bool:
+    """A rim: a low band whose centroid lies in a hole (far from every point), with points
+    all round it (a curved wall or two faces of a box seen from one side are not a ring)."""
+    if not (radial.min() > 0.015 and radial.mean() > 0.02) or hz > p.rim_max_height_m:
+        return False
+    sectors = np.unique((np.arctan2(horiz[:, 1], horiz[:, 0]) + np.pi) // (np.pi / 6))
+    return len(sectors) >= 10
 
 
 def _side(
@@ -126,8 +154,14 @@ def _chord(
     labels = ctx.labels[sel]
     at_lo, at_hi = t <= lo + 0.0015, t >= hi - 0.0015
     if ctx.normals is not None:  # antipodal: the pads press on faces across the closing axis
-        n = ctx.normals[sel] @ d
-        if np.mean(-n[at_lo]) < p.antipodal_cos or np.mean(n[at_hi]) < p.antipodal_cos:
+        normals = ctx.normals[sel]
+        n = normals @ d
+        # a pad presses on the faces that turn sideways (an edge's top face is not a contact)
+        side = np.abs(normals[:, 2]) < p.contact_max_tilt
+        lo_side, hi_side = at_lo & side, at_hi & side
+        if not lo_side.any() or not hi_side.any():
+            return _Chord(hi - lo, 0.5 * (lo + hi), 0.0)
+        if np.mean(-n[lo_side]) < p.antipodal_cos or np.mean(n[hi_side]) < p.antipodal_cos:
             return _Chord(hi - lo, 0.5 * (lo + hi), 0.0)
     ends = labels[at_lo | at_hi]
     return _Chord(hi - lo, 0.5 * (lo + hi), float(np.mean(ends == region)))
@@ -221,7 +255,7 @@ def grasp_candidates(
     p = params or GraspPoseParams()
     pts = np.asarray(points, dtype=float)
     if pts.ndim != 2 or pts.shape[0] < 5 or not np.all(np.isfinite(pts)):
-        return NoResult("extract_grasp_pose", "empty_region", f"{len(pts)} points")
+        return NoResult("extractGraspPose", "empty_region", f"{len(pts)} points")
     c = pts.mean(axis=0)
     zmax, zmin = float(pts[:, 2].max()), float(pts[:, 2].min())
     hz = zmax - zmin
@@ -237,7 +271,7 @@ def grasp_candidates(
     out: list[GripperPose] = []
     if side_ok and hz >= p.side_min_height_m and not thin:
         out.append(_side(c, side_dir, side_close, w_side, p))
-    elif radial.min() > 0.015 and radial.mean() > 0.02:  # a ring: pinch its wall
+    elif _ring(horiz, radial, hz, p):  # a rim: pinch its wall
         top = pts[pts[:, 2] >= zmax - 0.01]
         near = top[np.argmin((top[:, :2] - c[:2]) @ to_obj)]
         r_dir = np.append(near[:2] - c[:2], 0.0)
@@ -268,7 +302,7 @@ def grasp_candidates(
         out.append(_side(c, side_dir, side_close, w_side, p))
     if not out:
         return NoResult(
-            "extract_grasp_pose",
+            "extractGraspPose",
             "too_wide",
             f"no closing direction fits the {p.max_width_m} m opening with both pads on the "
             f"region (side width {w_side:.3f} m)",

@@ -8,7 +8,7 @@ files.
 
 from .compiled import CompiledModel, compile_mln
 from .database import Database, atom_name, parse_ground_atom, read_databases, write_databases
-from .errors import MLNError, MLNEvidenceError, MLNInferenceError, MLNSyntaxError
+from .errors import MLNError, MLNEvidenceError, MLNInferenceError, MLNSyntaxError, MLNWarning
 from .inference import infer
 from .learn import learn
 from .logic import Formula, Predicate
@@ -25,6 +25,7 @@ __all__ = [
     "MLNEvidenceError",
     "MLNInferenceError",
     "MLNSyntaxError",
+    "MLNWarning",
     "Predicate",
     "atom_name",
     "compile",

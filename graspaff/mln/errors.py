@@ -23,6 +23,10 @@ class MLNSyntaxError(MLNError):
         super().__init__(f"{where}: expected {expected}{tail}")
 
 
+class MLNWarning(UserWarning):
+    """A file feature read in a weaker sense than pracmln's (e.g. ``#fuzzy`` read as binary)."""
+
+
 class MLNEvidenceError(MLNError):
     """Evidence that does not fit the model (unknown predicate/constant, broken functional
     constraint)."""

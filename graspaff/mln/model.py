@@ -218,8 +218,12 @@ class MLN:
         return {k: tuple(v) for k, v in doms.items()}
 
     def expand(self, domains: Mapping[str, Sequence[str]]) -> list[Formula]:
-        """Expand ``*atom`` and ``+?var`` templates over ``domains`` (``#unique`` keeps one ordering
-        per multiset of values of the listed variables, as pracmln documents)."""
+        """Expand ``*atom`` and ``+?var`` templates over ``domains``.
+
+        ``#unique{+?a,+?b}`` expands as pracmln 1.2.4: the listed variables that share a domain
+        take every *combination* of distinct values of it (``itertools.combinations`` in domain
+        order, given to the variables in the order they are listed); a listed variable alone in
+        its domain, and every unlisted one, takes every value."""
         out: list[Formula] = []
         for f in self.formulas:
             if not f.is_template:
@@ -250,16 +254,7 @@ class MLN:
         values = [domains.get(var_dom[v], ()) for v in plus]
         combos = list(product(*values))
         if f.unique:
-            upos = [plus.index(u) for u in f.unique]
-            seen: set[tuple[object, ...]] = set()
-            kept = []
-            for combo in combos:
-                rest = tuple(c for i, c in enumerate(combo) if i not in upos)
-                key = (tuple(sorted(combo[i] for i in upos)), *rest)
-                if key not in seen:
-                    seen.add(key)
-                    kept.append(combo)
-            combos = kept
+            combos = [c for c in combos if self._unique_order(f, plus, var_dom, domains, c)]
         out = []
         for body in variants:
             for combo in combos:
@@ -270,6 +265,26 @@ class MLN:
 
                 out.append(Formula(map_terms(body, bind), f.weight, f.fixweight))
         return out
+
+    @staticmethod
+    def _unique_order(
+        f: Formula,
+        plus: Sequence[str],
+        var_dom: Mapping[str, str],
+        domains: Mapping[str, Sequence[str]],
+        combo: Sequence[str],
+    ) -> bool:
+        """Whether ``combo`` is one of pracmln's ``#unique`` expansions: the listed variables of
+        one domain take distinct values, in domain order along the order they are listed in."""
+        value = dict(zip(plus, combo, strict=True))
+        last: dict[str, int] = {}
+        for u in f.unique:
+            dom = var_dom[u]
+            index = list(domains.get(dom, ())).index(value[u])
+            if index <= last.get(dom, -1):
+                return False
+            last[dom] = index
+        return True
 
     # -- writing -----------------------------------------------------------------------------
     def to_text(self, precision: int | None = None, include_domains: bool = True) -> str:

@@ -8,10 +8,11 @@ from __future__ import annotations
 
 import math
 import re
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from .errors import MLNError, MLNSyntaxError
+from .errors import MLNError, MLNSyntaxError, MLNWarning
 from .logic import (
     And,
     Atom,
@@ -44,12 +45,21 @@ __all__ = [
 GRAMMARS = ("PRAC", "Standard")
 
 _IDENT = r"[A-Za-z0-9_'\-]+(?:\.[A-Za-z0-9_'\-]+)*"
-_TOKEN = re.compile(
-    r"(?P<ws>\s+)|(?P<iff><=>)|(?P<implies>=>)|(?P<neq>=/=)|(?P<eq>=)"
-    r"|(?P<lparen>\()|(?P<rparen>\))|(?P<comma>,)|(?P<bang>!)|(?P<caret>\^)"
-    r"|(?P<plus>\+)|(?P<star>\*)"
-    rf"|(?P<var>\?{_IDENT})|(?P<string>\"[^\"\n]*\")|(?P<ident>{_IDENT})|(?P<dot>\.)"
-)
+#: A PRACGrammar identifier: letters (any script), digits and ``_ - ' . : ; $ ~ \ /``, and ``!``
+#: after the first character (``ja!_``, ``Grüne``, ``a.b:c``), as pracmln's PRACGrammar allows.
+_PRAC_IDENT = r"[\w'\-.:;$~\\/][\w'\-.:;$~\\/!]*"
+
+
+def _token_pattern(ident: str) -> re.Pattern[str]:
+    return re.compile(
+        r"(?P<ws>\s+)|(?P<iff><=>)|(?P<implies>=>)|(?P<neq>=/=)|(?P<eq>=)"
+        r"|(?P<lparen>\()|(?P<rparen>\))|(?P<comma>,)|(?P<bang>!)|(?P<caret>\^)"
+        r"|(?P<plus>\+)|(?P<star>\*)"
+        rf"|(?P<var>\?{ident})|(?P<string>\"[^\"\n]*\")|(?P<ident>{ident})|(?P<dot>\.)"
+    )
+
+
+_TOKENS = {"PRAC": _token_pattern(_PRAC_IDENT), "Standard": _token_pattern(_IDENT)}
 _DESCR = {
     "iff": "'<=>'",
     "implies": "'=>'",
@@ -99,7 +109,7 @@ class _Parser:
         self.toks: list[_Tok] = []
         pos = 0
         while pos < len(text):
-            m = _TOKEN.match(text, pos)
+            m = _TOKENS[grammar].match(text, pos)
             if m is None:
                 raise MLNSyntaxError(source, line, col0 + pos, "a formula token", text[pos])
             kind = m.lastgroup or ""
@@ -249,15 +259,6 @@ class _Parser:
             return eq if op == "eq" else Not(eq)
         raise self.fail("an atom, '!', '(' or EXIST")
 
-    def end(self) -> bool:
-        """Consume the end of line; returns whether a hard-formula ``.`` preceded it."""
-        hard = self.peek().kind == "dot"
-        if hard:
-            self.i += 1
-        if self.peek().kind != "end":
-            raise self.fail("a connective or end of line")
-        return hard
-
 
 def parse_formula(
     text: str, grammar: str = "PRAC", source: str = "<string>", line: int = 1
@@ -287,7 +288,12 @@ _FUNCS: dict[str, Callable[..., float]] = {
 }
 _NAMES = {"pi": math.pi, "e": math.e, "inf": math.inf, "infinity": math.inf}
 _EXPR_TOKEN = re.compile(
-    r"\s*(?:(\d+\.?\d*(?:[eE][+-]?\d+)?|\.\d+(?:[eE][+-]?\d+)?)|([A-Za-z_]\w*)|(\*\*|[-+*/^(),]))"
+    r"\s*(?:(\d+\.?\d*(?:[eE][+-]?\d+)?|\.\d+(?:[eE][+-]?\d+)?)|([A-Za-z_]\w*)|(\*\*|[-+*/^(),])"
+    r"|'([^'\n]*)'|\"([^\"\n]*)\")"
+)
+#: What pracmln's Python weights pass to ``float('...')``: a number, ``inf`` or ``infinity``.
+_FLOAT_TEXT = re.compile(
+    r"\s*[-+]?(?:\d+\.?\d*(?:[eE][+-]?\d+)?|\.\d+(?:[eE][+-]?\d+)?|inf|infinity)\s*", re.I
 )
 
 
@@ -296,7 +302,8 @@ class _ExprError(Exception):
 
 
 def parse_weight(text: str) -> float:
-    """Evaluate a numeric weight expression (``log(0.67)``, ``-2.5*3``, ``1/3``, ``inf``)."""
+    """Evaluate a numeric weight expression (``log(0.67)``, ``-2.5*3``, ``1/3``, ``inf``, and
+    the Python literal ``float('inf')`` that pracmln files carry)."""
     toks: list[tuple[str, str]] = []
     pos = 0
     stripped = text.rstrip()
@@ -304,8 +311,15 @@ def parse_weight(text: str) -> float:
         m = _EXPR_TOKEN.match(stripped, pos)
         if m is None:
             raise _ExprError(text)
-        num, name, op = m.groups()
-        toks.append(("num", num) if num else ("name", name) if name else ("op", op))
+        num, name, op, single, double = m.groups()
+        if num:
+            toks.append(("num", num))
+        elif name:
+            toks.append(("name", name))
+        elif op:
+            toks.append(("op", op))
+        else:
+            toks.append(("str", single if single is not None else double))
         pos = m.end()
     toks.append(("end", ""))
     i = 0
@@ -364,6 +378,19 @@ def parse_weight(text: str) -> float:
             if not eat(")"):
                 raise _ExprError(text)
             return value
+        if kind == "name" and tok == "float" and toks[i + 1] == ("op", "("):
+            i += 2
+            inner_kind, inner = peek()
+            if inner_kind == "str":
+                if not _FLOAT_TEXT.fullmatch(inner):
+                    raise _ExprError(text)
+                i += 1
+                value = float(inner)
+            else:
+                value = expr()
+            if not eat(")"):
+                raise _ExprError(text)
+            return value
         if kind == "name":
             i += 1
             if eat("("):
@@ -396,10 +423,10 @@ def _try_weight(token: str) -> float | None:
         return None
 
 
-_INFINITE = re.compile(r"[-+]?(inf|infinity)", re.I)
+_INFINITE = re.compile(r"[-+]?(inf|infinity|float\((['\"])[-+]?(inf|infinity)\2\))", re.I)
 #: A token that reads as a number: digits, or a function of numbers (``log(0)``), or nan.
 _WEIGHT_LIKE = re.compile(
-    rf"[-+]?(\d|\.\d|nan\b|(?:{'|'.join(_FUNCS)})\([\d.eE+\-*/(), ]*\)$)", re.I
+    rf"[-+]?(\d|\.\d|nan\b|float\(|(?:{'|'.join(_FUNCS)})\([\d.eE+\-*/(), ]*\)$)", re.I
 )
 
 
@@ -428,8 +455,12 @@ _BLOCK_COMMENT = re.compile(r"/\*.*?\*/", re.S)
 _DOMAIN_DECL = re.compile(r"^([A-Za-z_][\w\-']*)\s*=\s*\{(.*)\}\s*$")
 _PRED_DECL = re.compile(r"^([A-Za-z_][\w\-']*)\s*\(([^()]*)\)\s*$")
 _DECL_ARG = re.compile(r"^([A-Za-z_][\w\-']*)\s*([!?]?)$")
-_CONST = re.compile(rf"^(?:{_IDENT}|\"[^\"\n]*\")$")
+_CONSTS = {
+    name: re.compile(rf"^(?:{ident}|\"[^\"\n]*\")$")
+    for name, ident in (("PRAC", _PRAC_IDENT), ("Standard", _IDENT))
+}
 _UNIQUE = re.compile(r"^#unique\s*\{(.*)\}\s*$")
+_PROBABILITY_CONSTRAINT = re.compile(r"^(?:P|R|SE)\(.*\)\s*=\s*[\d.eE+\-]+$")
 
 
 def _lines(text: str) -> list[tuple[int, str]]:
@@ -448,10 +479,10 @@ def _split_first(line: str) -> tuple[str, str]:
     return parts[0], (parts[1] if len(parts) > 1 else "")
 
 
-def _domain_values(body: str, source: str, line: int) -> list[str]:
+def _domain_values(body: str, grammar: str, source: str, line: int) -> list[str]:
     values = [v.strip() for v in body.split(",")] if body.strip() else []
     for v in values:
-        if not _CONST.match(v):
+        if not _CONSTS[grammar].match(v):
             raise MLNSyntaxError(source, line, 1, "a comma-separated list of constants", v)
     return values
 
@@ -497,6 +528,7 @@ def parse_mln_text(
     out = into if into is not None else ParsedMLN()
     declared = {p.name: p for p in out.predicates}
     fixweight = False
+    fuzzy_line: int | None = None
     unique: tuple[str, ...] = ()
     for number, line in _lines(text):
         if line.startswith("#"):
@@ -513,31 +545,56 @@ def parse_mln_text(
                 unique = tuple(n[len(prefix) :] for n in names)
             elif line == "#fixweight":
                 fixweight = True
+            elif line == "#fuzzy":
+                warnings.warn(
+                    f"{source}:{number}: #fuzzy: fuzzy logic is not supported; the next "
+                    "predicate is treated as binary (as pracmln does with FirstOrderLogic)",
+                    MLNWarning,
+                    stacklevel=2,
+                )
+                fuzzy_line = number
             else:
                 raise MLNSyntaxError(
-                    source, number, 1, "#unique{...} or #fixweight", line.split()[0]
+                    source, number, 1, "#unique{...}, #fixweight or #fuzzy", line.split()[0]
                 )
             continue
+        if _PROBABILITY_CONSTRAINT.match(line):
+            raise MLNSyntaxError(
+                source,
+                number,
+                1,
+                "a formula or declaration: probability constraints (pracmln's P(f) = p, "
+                "R(f) = p, SE(f) = p) are not supported; remove the line or state the belief "
+                "as a weighted formula",
+                line,
+            )
+        decl = _predicate_decl(line, source, number)
+        if fuzzy_line is not None and decl is None:
+            raise MLNSyntaxError(
+                source, number, 1, f"a predicate declaration after #fuzzy (line {fuzzy_line})", line
+            )
         dm = _DOMAIN_DECL.match(line)
         if dm is not None:
             values = out.domains.setdefault(dm.group(1), [])
-            values.extend(v for v in _domain_values(dm.group(2), source, number) if v not in values)
+            values.extend(
+                v for v in _domain_values(dm.group(2), grammar, source, number) if v not in values
+            )
             continue
         first, rest = _split_first(line)
-        decl = _predicate_decl(line, source, number)
         weight = _line_weight(first, source, number) if rest.strip() and decl is None else None
         if weight is None:
             if decl is not None and (decl.name not in declared or declared[decl.name] == decl):
                 if decl.name not in declared:
                     declared[decl.name] = decl
                     out.predicates.append(decl)
+                fuzzy_line = None
                 continue
             body_text, col0 = line, 1
         else:
             body_text, col0 = rest.strip(), len(line) - len(rest.strip()) + 1
-        parser = _Parser(body_text, grammar, source, number, col0)
-        body = parser.formula()
-        hard = parser.end()
+        # As in pracmln, a final '.' marks a hard formula before the formula is read, so a
+        # PRACGrammar constant may end a formula (``p(?x) ^ ?x = A.``).
+        hard = body_text.endswith(".")
         if hard and weight is not None:
             raise MLNSyntaxError(
                 source,
@@ -546,6 +603,12 @@ def parse_mln_text(
                 "a weight or a trailing '.', not both",
                 ".",
             )
+        if hard:
+            body_text = body_text[:-1].rstrip()
+        parser = _Parser(body_text, grammar, source, number, col0)
+        body = parser.formula()
+        if parser.peek().kind != "end":
+            raise parser.fail("a connective or end of line")
         value = math.inf if hard else (weight if weight is not None else 0.0)
         if value == -math.inf:
             body, value = Not(body), math.inf
@@ -591,7 +654,7 @@ def parse_databases_text(
         dm = _DOMAIN_DECL.match(line)
         if dm is not None:
             values = db.domains.setdefault(dm.group(1), [])
-            values.extend(v for v in _domain_values(dm.group(2), source, number) if v not in values)
+            values.extend(v for v in _domain_values(dm.group(2), grammar, source, number) if v not in values)
             continue
         first, rest = _split_first(line)
         truth = _try_weight(first) if rest.strip() else None

@@ -100,8 +100,8 @@ def test_templates_plus_star_and_unique() -> None:
     assert len(first) == 6  # two signs x three values
     assert sum("!p" in mln.format(f) for f in first) == 3
     pairs = [mln.format(f) for f in expanded if "s(" in mln.format(f)]
-    assert len(pairs) == 6  # unordered multisets of {1,2,3}: 3 + 3
-    assert "r(?x,1) ^ s(?x,2)" in pairs and "r(?x,2) ^ s(?x,1)" not in pairs
+    # pracmln: combinations of distinct values of {1,2,3}, in domain order
+    assert pairs == ["r(?x,1) ^ s(?x,2)", "r(?x,1) ^ s(?x,3)", "r(?x,2) ^ s(?x,3)"]
 
 
 def test_syntax_error_names_file_line_and_expectation() -> None:

@@ -654,7 +654,9 @@ def parse_databases_text(
         dm = _DOMAIN_DECL.match(line)
         if dm is not None:
             values = db.domains.setdefault(dm.group(1), [])
-            values.extend(v for v in _domain_values(dm.group(2), grammar, source, number) if v not in values)
+            values.extend(
+                v for v in _domain_values(dm.group(2), grammar, source, number) if v not in values
+            )
             continue
         first, rest = _split_first(line)
         truth = _try_weight(first) if rest.strip() else None

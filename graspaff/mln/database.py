@@ -40,10 +40,21 @@ def parse_ground_atom(text: str, grammar: str = "PRAC") -> GroundAtom:
 
 @dataclass
 class Database:
-    """One evidence world: ground atom → truth (1.0 true, 0.0 false, in between = soft evidence)."""
+    """One evidence world: ground atom → truth (1.0 true, 0.0 false, in between = soft evidence).
+
+    ``source`` and ``world`` say where it was read (file, 1-based world in that file), for
+    messages; they take no part in comparisons."""
 
     evidence: dict[GroundAtom, float] = field(default_factory=dict)
     domains: dict[str, list[str]] = field(default_factory=dict)
+    source: str = field(default="", compare=False)
+    world: int = field(default=0, compare=False)
+
+    @property
+    def label(self) -> str:
+        """``"train.db, world 3"``, or ``"world 3"`` / ``""`` when not read from a file."""
+        where = f"world {self.world}" if self.world else ""
+        return ", ".join(part for part in (self.source, where) if part)
 
     @classmethod
     def from_atoms(
@@ -75,7 +86,10 @@ class Database:
         world)."""
         drop = set(predicates)
         return Database(
-            {k: v for k, v in self.evidence.items() if k[0] not in drop}, dict(self.domains)
+            {k: v for k, v in self.evidence.items() if k[0] not in drop},
+            dict(self.domains),
+            self.source,
+            self.world,
         )
 
     def to_text(self) -> str:
@@ -107,7 +121,9 @@ def read_databases(
         name, text = "<string>", source
     out = []
     for raw in parse_databases_text(text, grammar or mln.grammar, name):
-        db = Database(domains={k: list(v) for k, v in raw.domains.items()})
+        db = Database(
+            domains={k: list(v) for k, v in raw.domains.items()}, source=name, world=raw.world
+        )
         for pred, args, value, line in raw.atoms:
             decl = mln.predicates.get(pred)
             if decl is None:

@@ -26,10 +26,10 @@ from scipy import optimize, sparse
 from scipy.special import logsumexp
 
 from .database import Database
-from .errors import MLNError
+from .errors import MLNError, MLNEvidenceError
 from .ground import BlockTable, GroundModel, extend, ground_mln
-from .logic import Formula
-from .model import MLN
+from .logic import Formula, Var, atoms_of
+from .model import MLN, variable_domains
 
 __all__ = ["PLLProblem", "learn", "pll_problem"]
 
@@ -82,31 +82,153 @@ def _worlds(model: GroundModel, databases: Sequence[Database]) -> NDArray[np.boo
     return np.nan_to_num(ev, nan=0.0) > 0.5
 
 
-def _check_hard(model: GroundModel, worlds: NDArray[np.bool_]) -> None:
+def _present_atoms(
+    mln: MLN, model: GroundModel, databases: Sequence[Database]
+) -> NDArray[np.bool_] | None:
+    """Which ground atoms exist in each training world ``[W, n_atoms]``, as pracmln grounds
+    each world over its own domains: the MLN's declared and formula constants, every value of a
+    template variable's domain, and the constants the world's database declares or mentions.
+    ``None`` when every atom exists in every world."""
+    space = model.space
+    known = mln.collect_domains()
+    full: set[str] = set()
+    for f in mln.formulas:
+        var_dom = variable_domains(f.body, mln.predicates)
+        full.update(var_dom[t.name] for a in atoms_of(f.body) for t in a.args if _is_plus(t))
+    masks = []
+    for db in databases:
+        consts = {d: set(v) for d, v in known.items()}
+        for d, values in db.domains.items():
+            consts.setdefault(d, set()).update(values)
+        for pred, args in db.evidence:
+            for c, d in zip(args, mln.predicates[pred].domains, strict=True):
+                consts.setdefault(d, set()).add(c)
+        masks.append(
+            {
+                d: np.array([d in full or v in consts.get(d, ()) for v in values], dtype=bool)
+                for d, values in space.domains.items()
+            }
+        )
+    out = np.ones((len(databases), space.n_atoms), dtype=bool)
+    for p, decl in enumerate(space.predicates):
+        grid = np.indices(space.shapes[p]).reshape(len(decl.domains), -1)
+        lo, hi = int(space.offsets[p]), int(space.offsets[p + 1])
+        for w, mask in enumerate(masks):
+            ok = np.ones(hi - lo, dtype=bool)
+            for k, d in enumerate(decl.domains):
+                ok &= mask[d][grid[k]]
+            out[w, lo:hi] = ok
+    return None if out.all() else out
+
+
+def _is_plus(term: object) -> bool:
+    return isinstance(term, Var) and term.plus
+
+
+def _extend_present(present: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """Presence with the constant FALSE/TRUE columns counted as present."""
+    return np.concatenate([present, np.ones((len(present), 2), dtype=bool)], axis=1)
+
+
+def _labels(databases: Sequence[Database]) -> list[str]:
+    """How messages name each training world (file and world number in it)."""
+    return [db.label or f"training world {i + 1}" for i, db in enumerate(databases)]
+
+
+def _check_hard(
+    model: GroundModel,
+    worlds: NDArray[np.bool_],
+    present: NDArray[np.bool_],
+    labels: Sequence[str],
+) -> None:
     """Refuse training worlds that violate a hard formula: (B)PLL would learn from a world the
-    model gives probability 0."""
+    model gives probability 0.  Ground formulas over atoms a world lacks are not checked."""
     if not model.hard.any():
         return
-    uniq, first = np.unique(worlds, axis=0, return_index=True)
-    counts = model.counts(uniq)
-    hard = np.flatnonzero(model.hard)
-    broken = counts[:, hard] < model.groundings[hard]
-    if broken.any():
-        rows = np.flatnonzero(broken.any(axis=1))
-        w = int(rows[np.argmin(first[rows])])  # the earliest world that breaks one
-        f = int(np.flatnonzero(broken[w])[0])
-        world = int(first[w]) + 1
+    ext, pres = extend(worlds), _extend_present(present)
+    first_bad: tuple[int, int] | None = None
+    for g in model.groups:
+        rows = np.flatnonzero(model.hard[g.fid])
+        if len(rows) == 0:
+            continue
+        atoms = g.atoms[rows]
+        truth = (ext[:, atoms] == g.signs).any(-1).all(-1)
+        exists = pres[:, atoms].all(axis=(-1, -2))
+        bad = np.argwhere(exists & ~truth)
+        if len(bad) and (first_bad is None or bad[0, 0] < first_bad[0]):
+            first_bad = (int(bad[0, 0]), int(g.fid[rows[bad[0, 1]]]))
+    if first_bad is not None:
+        w, f = first_bad
         raise MLNError(
-            f"hard formula {model.mln.format(model.formulas[hard[f]])!r} is false in training "
-            f"world {world} (counting every world of the --db files in order); a hard formula "
-            "must hold in every training world: fix the world or give the formula a weight"
+            f"{labels[w]}: hard formula {model.mln.format(model.formulas[f])!r} is false in this "
+            "training world; a hard formula must hold in every training world: fix the world or "
+            "give the formula a weight"
         )
 
 
-def pll_problem(model: GroundModel, worlds: NDArray[np.bool_], blocks: BlockTable) -> PLLProblem:
-    """Precompute the sparse count differences of ``model`` in ``worlds`` for ``blocks``."""
-    uniq, mult = np.unique(worlds, axis=0, return_counts=True)
-    obs = blocks.observed_states(uniq)
+def _observed_states(
+    model: GroundModel,
+    blocks: BlockTable,
+    worlds: NDArray[np.bool_],
+    present: NDArray[np.bool_],
+    labels: Sequence[str],
+) -> tuple[NDArray[np.int64], NDArray[np.bool_], NDArray[np.bool_]]:
+    """Observed state of every block ``[W, nb]``, which states exist ``[W, nb, k]`` and which
+    blocks exist at all ``[W, nb]``; a block that exists but has no admissible observed state
+    (e.g. a functional block without a true atom) is an error naming world and atoms."""
+    n = worlds.shape[1]
+    idx = np.where(blocks.atoms < 0, n, blocks.atoms)
+    ext = np.concatenate([worlds, np.zeros((len(worlds), 1), dtype=bool)], axis=1)
+    pres = np.concatenate([present, np.ones((len(present), 1), dtype=bool)], axis=1)
+    vals, here = ext[:, idx], pres[:, idx]
+    k = blocks.states.shape[1]
+    in_range = np.arange(k)[None, :] < blocks.nstates[:, None]
+    state_exists = (~blocks.states[None] | here[:, :, None, :]).all(-1) & in_range[None]
+    block_exists = (here & (blocks.atoms >= 0)[None]).any(-1)
+    match = (vals[:, :, None, :] == blocks.states[None]).all(-1) & state_exists
+    ok = match.any(-1) | ~block_exists
+    if not ok.all():
+        w, b = np.argwhere(~ok)[0]
+        members = blocks.atoms[b][blocks.atoms[b] >= 0]
+        names = [model.space.names[a] for a in members]
+        true = [model.space.names[a] for a in members if ext[w, a]]
+        kind = "at most one" if blocks.nstates[b] > len(names) else "exactly one"
+        raise MLNEvidenceError(
+            f"{labels[w]}: the functional block {{{', '.join(names)}}} needs {kind} true atom, "
+            f"this training world has {len(true)}"
+            + (f" ({', '.join(true)})" if true else "")
+            + "; list its true value in the world, or leave the entity out of that world"
+        )
+    return match.argmax(-1), state_exists, block_exists
+
+
+def pll_problem(
+    model: GroundModel,
+    worlds: NDArray[np.bool_],
+    blocks: BlockTable,
+    present: NDArray[np.bool_] | None = None,
+    labels: Sequence[str] | None = None,
+) -> PLLProblem:
+    """Precompute the sparse count differences of ``model`` in ``worlds`` for ``blocks``.
+
+    ``present[w, a]``: whether atom ``a`` exists in world ``w`` (default: all); ground formulas
+    over a missing atom and blocks without any existing atom take no part in that world's
+    pseudo-likelihood, as in pracmln's per-world grounding.  ``labels`` name the worlds in
+    messages."""
+    n = worlds.shape[1]
+    partial = present is not None and not present.all()
+    if present is None:
+        present = np.ones_like(worlds)
+    if labels is None:
+        labels = [f"training world {i + 1}" for i in range(len(worlds))]
+    keys, first, mult = np.unique(
+        np.concatenate([worlds, present], axis=1), axis=0, return_index=True, return_counts=True
+    )
+    uniq, pres = keys[:, :n], keys[:, n:]
+    obs, state_exists, block_exists = _observed_states(
+        model, blocks, uniq, pres, [labels[i] for i in first]
+    )
+    pres_ext = _extend_present(pres)
     nb, k = blocks.size, blocks.states.shape[1]
     of_atom, pos = blocks.of_atom, blocks.pos_of_atom
     rows: list[NDArray[np.int64]] = []
@@ -142,6 +264,9 @@ def pll_problem(model: GroundModel, worlds: NDArray[np.bool_], blocks: BlockTabl
             )
             trip = np.concatenate([trip_a, trip_b])
             trip = np.unique(trip[trip[:, 2] >= 0], axis=0)
+            if partial and len(trip):
+                exists = pres_ext[trip[:, 0, None, None] + start, g.atoms[trip[:, 1]]]
+                trip = trip[exists.all(axis=(1, 2))]
             if len(trip) == 0:
                 continue
             w, gi, b = trip[:, 0], trip[:, 1], trip[:, 2]
@@ -177,9 +302,10 @@ def pll_problem(model: GroundModel, worlds: NDArray[np.bool_], blocks: BlockTabl
     broken = np.zeros(n_rows, dtype=bool)
     if len(hard_cols):
         broken = np.asarray((d[:, hard_cols] < 0).sum(axis=1)).ravel() > 0
-    valid = (np.arange(k)[None, None, :] < blocks.nstates[None, :, None]) & ~broken.reshape(
-        len(uniq), nb, k
-    )
+    valid = state_exists & ~broken.reshape(len(uniq), nb, k)
+    # A block a world lacks keeps only its (arbitrary) observed state: it adds 0 to the objective.
+    only_obs = np.arange(k)[None, None, :] == obs[:, :, None]
+    valid = np.where(block_exists[:, :, None], valid, only_obs)
     return PLLProblem(model, d, broken, valid, mult.astype(float), nb, k)
 
 
@@ -191,16 +317,19 @@ def learn(
     maxiter: int = 500,
     tol: float = 1e-7,
     max_groundings: int | None = None,
+    initial: MLN | None = None,
 ) -> MLN:
     """Learn formula weights from training databases (closed world: unlisted atoms are false).
 
     ``method``: ``"pll"`` (each ground atom conditioned on all others) or ``"bpll"`` (each
-    functional
-    block conditioned on all others; identical to PLL when no predicate is functional).
-    ``prior_sigma``: standard deviation of a zero-mean Gaussian prior on the weights (``None``:
-    none).
-    Templates are expanded over the union of declared, formula and database domains; ``#fixweight``
-    and hard formulas keep their weights.  Returns a new MLN with the expanded formulas and domains.
+    functional block conditioned on all others; identical to PLL when no predicate is
+    functional).  ``prior_sigma``: standard deviation of a zero-mean Gaussian prior on the weights
+    (``None``: none).  Templates are expanded over the union of declared, formula and database
+    domains; each world is scored over its own constants, as pracmln grounds it (an entity a
+    world does not mention has no atoms there).  The optimiser starts from weight 0, as pracmln
+    does, or from the weights of ``initial`` (an MLN with the same formulas, e.g. ``mln``
+    itself); ``#fixweight`` and hard formulas keep their weights.  Returns a new MLN with the
+    expanded formulas and domains.
     """
     if method not in ("pll", "bpll"):
         raise MLNError(f"unknown learning method {method!r}; use 'pll' or 'bpll'")
@@ -213,11 +342,17 @@ def learn(
     domains = mln.collect_domains(databases)
     model = ground_mln(mln, domains, max_groundings)
     worlds = _worlds(model, databases)
-    _check_hard(model, worlds)
+    present = _present_atoms(mln, model, databases)
+    labels = _labels(databases)
+    _check_hard(model, worlds, np.ones_like(worlds) if present is None else present, labels)
     blocks = model.space.blocks if method == "bpll" else model.space.binary_blocks
-    problem = pll_problem(model, worlds, blocks)
+    problem = pll_problem(model, worlds, blocks, present, labels)
     free = np.flatnonzero(~model.fixed)
     start = np.where(model.hard, 0.0, model.weights)
+    if initial is None:
+        start[free] = 0.0
+    else:
+        start[free] = _initial_weights(initial, model)[free]
     weights = start.copy()
     if len(free):
         inv_var = 0.0 if prior_sigma is None else 1.0 / prior_sigma**2
@@ -242,3 +377,15 @@ def learn(
         Formula(f.body, float(w), f.fixweight) for f, w in zip(model.formulas, weights, strict=True)
     ]
     return mln.copy(formulas=formulas, domains=domains)
+
+
+def _initial_weights(initial: MLN, model: GroundModel) -> NDArray[np.float64]:
+    """The weights of ``initial``'s formulas, expanded over the model's domains like its own."""
+    expanded = initial.expand(model.space.domains)
+    if [f.body for f in expanded] != [f.body for f in model.formulas]:
+        raise MLNError(
+            f"the initial weights' MLN expands to {len(expanded)} formulas that differ from the "
+            f"{len(model.formulas)} being learnt; give an MLN with the same formulas in the "
+            "same order"
+        )
+    return np.array([0.0 if f.hard else f.weight for f in expanded], dtype=float)

@@ -632,9 +632,11 @@ def parse_mln_text(
 
 @dataclass
 class ParsedDatabase:
-    """One world of a ``.db`` file: ``(pred, args, truth, line)`` and domains."""
+    """One world of a ``.db`` file: ``(pred, args, truth, line)`` and domains; ``world`` is its
+    1-based position among the file's ``---``-separated sections."""
 
     source: str
+    world: int = 1
     atoms: list[tuple[str, tuple[str, ...], float, int]] = field(default_factory=list)
     domains: dict[str, list[str]] = field(default_factory=dict)
 
@@ -648,7 +650,7 @@ def parse_databases_text(
     dbs = [ParsedDatabase(source)]
     for number, line in _lines(text):
         if re.fullmatch(r"-{3,}", line):
-            dbs.append(ParsedDatabase(source))
+            dbs.append(ParsedDatabase(source, len(dbs) + 1))
             continue
         db = dbs[-1]
         dm = _DOMAIN_DECL.match(line)

@@ -94,7 +94,12 @@ def _present_atoms(
     full: set[str] = set()
     for f in mln.formulas:
         var_dom = variable_domains(f.body, mln.predicates)
-        full.update(var_dom[t.name] for a in atoms_of(f.body) for t in a.args if _is_plus(t))
+        full.update(
+            var_dom[t.name]
+            for a in atoms_of(f.body)
+            for t in a.args
+            if isinstance(t, Var) and t.plus
+        )
     masks = []
     for db in databases:
         consts = {d: set(v) for d, v in known.items()}
@@ -119,10 +124,6 @@ def _present_atoms(
                 ok &= mask[d][grid[k]]
             out[w, lo:hi] = ok
     return None if out.all() else out
-
-
-def _is_plus(term: object) -> bool:
-    return isinstance(term, Var) and term.plus
 
 
 def _extend_present(present: NDArray[np.bool_]) -> NDArray[np.bool_]:

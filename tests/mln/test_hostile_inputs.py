@@ -163,7 +163,7 @@ def test_a_hard_formula_the_training_worlds_break_is_an_error(
     args = ["learn", "--mln", str(tmp_path / "in.mln"), "--db", str(tmp_path / "in.db")]
     assert main([*args, "-o", str(tmp_path / "o.mln")]) == 2
     err = capsys.readouterr().err
-    assert "hard formula 'hasShape(?o,cube) => hasAff(?o,cut)' is false in training world 3" in err
+    assert "in.db, world 3: hard formula 'hasShape(?o,cube) => hasAff(?o,cut)' is false" in err
 
 
 ARG_CASES = [

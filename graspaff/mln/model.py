@@ -99,6 +99,23 @@ def _map_atoms(node: Node, fn: dict[int, Node]) -> Node:
     return walk(node)
 
 
+def _unique_combination(
+    unique: Sequence[str],
+    var_dom: Mapping[str, str],
+    rank: Mapping[str, Mapping[str, int]],
+    value: Mapping[str, str],
+) -> bool:
+    """Whether a template binding is one of pracmln's ``#unique`` expansions: the listed
+    variables of one domain take distinct values, rising in domain order along the listing."""
+    last: dict[str, int] = {}
+    for u in unique:
+        dom, index = var_dom[u], rank[u][value[u]]
+        if index <= last.get(dom, -1):
+            return False
+        last[dom] = index
+    return True
+
+
 def _fmt_weight(w: float, precision: int | None) -> str:
     text = repr(float(w)) if precision is None else f"{w:.{precision}f}"
     return f"{text:<10}"
@@ -254,7 +271,12 @@ class MLN:
         values = [domains.get(var_dom[v], ()) for v in plus]
         combos = list(product(*values))
         if f.unique:
-            combos = [c for c in combos if self._unique_order(f, plus, var_dom, domains, c)]
+            rank = {u: {v: i for i, v in enumerate(values[plus.index(u)])} for u in f.unique}
+            combos = [
+                c
+                for c in combos
+                if _unique_combination(f.unique, var_dom, rank, dict(zip(plus, c, strict=True)))
+            ]
         out = []
         for body in variants:
             for combo in combos:
@@ -265,26 +287,6 @@ class MLN:
 
                 out.append(Formula(map_terms(body, bind), f.weight, f.fixweight))
         return out
-
-    @staticmethod
-    def _unique_order(
-        f: Formula,
-        plus: Sequence[str],
-        var_dom: Mapping[str, str],
-        domains: Mapping[str, Sequence[str]],
-        combo: Sequence[str],
-    ) -> bool:
-        """Whether ``combo`` is one of pracmln's ``#unique`` expansions: the listed variables of
-        one domain take distinct values, in domain order along the order they are listed in."""
-        value = dict(zip(plus, combo, strict=True))
-        last: dict[str, int] = {}
-        for u in f.unique:
-            dom = var_dom[u]
-            index = list(domains.get(dom, ())).index(value[u])
-            if index <= last.get(dom, -1):
-                return False
-            last[dom] = index
-        return True
 
     # -- writing -----------------------------------------------------------------------------
     def to_text(self, precision: int | None = None, include_domains: bool = True) -> str:

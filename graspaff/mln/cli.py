@@ -152,6 +152,10 @@ def _run(args: argparse.Namespace) -> int:
     if len(dbs) != 1:
         raise MLNError(f"query needs exactly one evidence world, got {len(dbs)}")
     query_text = args.queries if args.queries is not None else (conf.queries if conf else None)
+    if query_text is None and conf is not None:
+        # pracmln queries every atom the evidence leaves open when its conf names none.
+        query_text = ",".join(mln.predicates)
+        print(f"graspaff-mln: note: {args.conf} names no queries: all predicates", file=sys.stderr)
     if query_text is None:
         raise MLNError("no queries: give --queries (or a --conf with queries)")
     queries = split_queries(query_text)

@@ -173,10 +173,12 @@ def _observed_states(
     worlds: NDArray[np.bool_],
     present: NDArray[np.bool_],
     labels: Sequence[str],
+    order: NDArray[np.int64],
 ) -> tuple[NDArray[np.int64], NDArray[np.bool_], NDArray[np.bool_]]:
     """Observed state of every block ``[W, nb]``, which states exist ``[W, nb, k]`` and which
     blocks exist at all ``[W, nb]``; a block that exists but has no admissible observed state
-    (e.g. a functional block without a true atom) is an error naming world and atoms."""
+    (e.g. a functional block without a true atom) is an error naming world and atoms (the
+    world first in ``order``, the worlds' places in the input)."""
     n = worlds.shape[1]
     idx = np.where(blocks.atoms < 0, n, blocks.atoms)
     ext = np.concatenate([worlds, np.zeros((len(worlds), 1), dtype=bool)], axis=1)
@@ -189,7 +191,8 @@ def _observed_states(
     match = (vals[:, :, None, :] == blocks.states[None]).all(-1) & state_exists
     ok = match.any(-1) | ~block_exists
     if not ok.all():
-        w, b = np.argwhere(~ok)[0]
+        bad = np.argwhere(~ok)
+        w, b = bad[np.argmin(order[bad[:, 0]])]
         members = blocks.atoms[b][blocks.atoms[b] >= 0]
         names = [model.space.names[a] for a in members]
         true = [model.space.names[a] for a in members if ext[w, a]]
@@ -227,7 +230,7 @@ def pll_problem(
     )
     uniq, pres = keys[:, :n], keys[:, n:]
     obs, state_exists, block_exists = _observed_states(
-        model, blocks, uniq, pres, [labels[i] for i in first]
+        model, blocks, uniq, pres, [labels[i] for i in first], first
     )
     pres_ext = _extend_present(pres)
     nb, k = blocks.size, blocks.states.shape[1]

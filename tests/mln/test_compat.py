@@ -231,3 +231,16 @@ def test_query_conf_method_we_lack_is_named_unless_overridden(
     assert main(["query", "--conf", str(path), "--method", "exact", "--json"]) == 0
     out = capsys.readouterr().out
     assert '"cancer(A)"' in out and '"cancer(B)"' in out
+
+
+def test_cw_preds_cannot_close_a_functional_predicate(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = _conf(tmp_path, '{"mln": "m.mln", "db": "e.db", "queries": "cancer"}')
+    (tmp_path / "mlns" / "m.mln").write_text(
+        "c = {R, G}\ncol(person, c!)\ncancer(person)\n1 col(?x, R) => cancer(?x)\n"
+    )
+    (tmp_path / "dbs" / "e.db").write_text("cancer(A)\n")
+    path.write_text('{"mln": "m.mln", "db": "e.db", "queries": "cancer", "cw_preds": "col"}')
+    assert main(["query", "--conf", str(path)]) == 2
+    assert "cannot apply to the functional predicate 'col'" in capsys.readouterr().err

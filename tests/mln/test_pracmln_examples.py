@@ -122,6 +122,31 @@ def test_hmm_learn_conf_names_the_missing_learner_and_the_empty_block(
     assert "needs exactly one true atom, this training world has 0" in err
 
 
+def test_tweety_query_conf_without_queries_asks_every_predicate(
+    examples: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert (
+        main(
+            [
+                "query",
+                "--conf",
+                str(examples / "tweety" / "query.conf"),
+                "--seed",
+                "1",
+                "--samples",
+                "200",
+                "--json",
+            ]
+        )
+        == 0
+    )
+    captured = capsys.readouterr()
+    assert "names no queries: all predicates" in captured.err
+    results = json.loads(captured.out)["results"]
+    assert {"flies(Tweety)", "flies(Opus)", "penguin(Tweety)"} <= set(results)
+    assert not any(name.startswith("bird(") for name in results)  # all given as evidence
+
+
 def test_smokers_query_conf_names_wcsp_inference(
     examples: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -146,18 +146,27 @@ def _check_hard(
     model gives probability 0.  Ground formulas over atoms a world lacks are not checked."""
     if not model.hard.any():
         return
-    ext, pres = extend(worlds), _extend_present(present)
-    first_bad: tuple[int, int] | None = None
-    for g in model.groups:
-        rows = np.flatnonzero(model.hard[g.fid])
-        if len(rows) == 0:
-            continue
-        atoms = g.atoms[rows]
-        truth = (ext[:, atoms] == g.signs).any(-1).all(-1)
-        exists = pres[:, atoms].all(axis=(-1, -2))
-        bad = np.argwhere(exists & ~truth)
-        if len(bad) and (first_bad is None or bad[0, 0] < first_bad[0]):
-            first_bad = (int(bad[0, 0]), int(g.fid[rows[bad[0, 1]]]))
+    n = worlds.shape[1]
+    keys, first = np.unique(np.concatenate([worlds, present], axis=1), axis=0, return_index=True)
+    first_bad: tuple[int, int] | None = None  # (place in the input, formula)
+    for start in range(0, len(keys), _CHUNK):
+        chunk = keys[start : start + _CHUNK]
+        ext, pres = extend(chunk[:, :n]), _extend_present(chunk[:, n:])
+        for g in model.groups:
+            rows = np.flatnonzero(model.hard[g.fid])
+            if len(rows) == 0:
+                continue
+            atoms = g.atoms[rows]
+            truth = (ext[:, atoms] == g.signs).any(-1).all(-1)
+            exists = pres[:, atoms].all(axis=(-1, -2))
+            broken = exists & ~truth
+            bad = np.flatnonzero(broken.any(axis=1))
+            if len(bad) == 0:
+                continue
+            w = int(bad[np.argmin(first[start + bad])])
+            place = int(first[start + w])
+            if first_bad is None or place < first_bad[0]:
+                first_bad = (place, int(g.fid[rows[np.flatnonzero(broken[w])[0]]]))
     if first_bad is not None:
         w, f = first_bad
         raise MLNError(

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from graspaff.mln import MLN, Database, MLNSyntaxError, compile_mln, read_databases
+from graspaff.mln import MLN, Database, MLNSyntaxError, compile_mln, learn, read_databases
 from graspaff.mln.cli import _close, main
 from graspaff.mln.conf import read_conf
 from graspaff.mln.learn import pll_problem
@@ -106,6 +106,22 @@ def test_learning_with_the_examples_learn_conf(examples: Path, name: str, tmp_pa
     # pracmln's objective on these files is recorded nowhere in the project; the learnt weights
     # must at least improve on pracmln's (and our) starting point, all weights 0.
     assert at_learnt <= at_zero + 1e-9
+
+
+def test_smokers_learning_reaches_pracmlns_own_bpll_result(examples: Path) -> None:
+    """``learnt.bpll.smoking-train-smoking.mln`` is pracmln's BPLL result on the training file
+    of ``learn.conf`` (weights printed to 6 decimals): the same optimum, objective no worse."""
+    conf = read_conf(examples / "smokers" / "learn.conf", "learn")
+    mln = MLN.from_file(conf.mln, grammar="Standard")
+    dbs = [db for p in conf.db for db in read_databases(p, mln)]
+    ours = learn(mln, dbs)
+    theirs = MLN.from_file(
+        examples / "smokers" / "mlns" / "learnt.bpll.smoking-train-smoking.mln", grammar="Standard"
+    )
+    np.testing.assert_allclose(ours.weights, theirs.weights, atol=1e-3)
+    _, at_ours = _objective(mln, ours, dbs)
+    _, at_theirs = _objective(mln, theirs, dbs)
+    assert at_ours <= at_theirs + 1e-7  # within L-BFGS tolerance of the 6-decimal optimum
 
 
 def test_hmm_learn_conf_names_the_missing_learner_and_the_empty_block(

@@ -460,6 +460,7 @@ _CONSTS = {
     for name, ident in (("PRAC", _PRAC_IDENT), ("Standard", _IDENT))
 }
 _UNIQUE = re.compile(r"^#unique\s*\{(.*)\}\s*$")
+_VARIABLE_DEFINITION = re.compile(r"^\$\w+\s*=(?![>/])")
 _PROBABILITY_CONSTRAINT = re.compile(r"^(?:P|R|SE)\(.*\)\s*=\s*[\d.eE+\-]+$")
 
 
@@ -566,6 +567,15 @@ def parse_mln_text(
                 "a formula or declaration: probability constraints (pracmln's P(f) = p, "
                 "R(f) = p, SE(f) = p) are not supported; remove the line or state the belief "
                 "as a weighted formula",
+                line,
+            )
+        if _VARIABLE_DEFINITION.match(line):
+            raise MLNSyntaxError(
+                source,
+                number,
+                1,
+                "a formula or declaration: pracmln's variable definitions ($name = ...) are not "
+                "supported",
                 line,
             )
         decl = _predicate_decl(line, source, number)

@@ -84,6 +84,12 @@ def test_probability_constraints_are_refused_by_name(line: str) -> None:
         MLN.from_text(f"p(dom)\n{line}\n", source="m.mln")
 
 
+def test_variable_definitions_are_refused_by_name() -> None:
+    with pytest.raises(MLNSyntaxError, match=r"m.mln:1:1: .*variable definitions.*not supported"):
+        MLN.from_text("$w = 1\np(dom)\n", source="m.mln")
+    assert MLN.from_text("p(dom)\n1 p($w) ^ $w = ?x\n").formulas[0].weight == 1
+
+
 def test_python_literal_weights() -> None:
     assert parse_weight("float('inf')") == math.inf
     assert parse_weight("-float('inf')") == -math.inf

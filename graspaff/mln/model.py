@@ -99,6 +99,23 @@ def _map_atoms(node: Node, fn: dict[int, Node]) -> Node:
     return walk(node)
 
 
+def _unique_combination(
+    unique: Sequence[str],
+    var_dom: Mapping[str, str],
+    rank: Mapping[str, Mapping[str, int]],
+    value: Mapping[str, str],
+) -> bool:
+    """Whether a template binding is one of pracmln's ``#unique`` expansions: the listed
+    variables of one domain take distinct values, rising in domain order along the listing."""
+    last: dict[str, int] = {}
+    for u in unique:
+        dom, index = var_dom[u], rank[u][value[u]]
+        if index <= last.get(dom, -1):
+            return False
+        last[dom] = index
+    return True
+
+
 def _fmt_weight(w: float, precision: int | None) -> str:
     text = repr(float(w)) if precision is None else f"{w:.{precision}f}"
     return f"{text:<10}"
@@ -218,8 +235,12 @@ class MLN:
         return {k: tuple(v) for k, v in doms.items()}
 
     def expand(self, domains: Mapping[str, Sequence[str]]) -> list[Formula]:
-        """Expand ``*atom`` and ``+?var`` templates over ``domains`` (``#unique`` keeps one ordering
-        per multiset of values of the listed variables, as pracmln documents)."""
+        """Expand ``*atom`` and ``+?var`` templates over ``domains``.
+
+        ``#unique{+?a,+?b}`` expands as pracmln 1.2.4: the listed variables that share a domain
+        take every *combination* of distinct values of it (``itertools.combinations`` in domain
+        order, given to the variables in the order they are listed); a listed variable alone in
+        its domain, and every unlisted one, takes every value."""
         out: list[Formula] = []
         for f in self.formulas:
             if not f.is_template:
@@ -250,16 +271,12 @@ class MLN:
         values = [domains.get(var_dom[v], ()) for v in plus]
         combos = list(product(*values))
         if f.unique:
-            upos = [plus.index(u) for u in f.unique]
-            seen: set[tuple[object, ...]] = set()
-            kept = []
-            for combo in combos:
-                rest = tuple(c for i, c in enumerate(combo) if i not in upos)
-                key = (tuple(sorted(combo[i] for i in upos)), *rest)
-                if key not in seen:
-                    seen.add(key)
-                    kept.append(combo)
-            combos = kept
+            rank = {u: {v: i for i, v in enumerate(values[plus.index(u)])} for u in f.unique}
+            combos = [
+                c
+                for c in combos
+                if _unique_combination(f.unique, var_dom, rank, dict(zip(plus, c, strict=True)))
+            ]
         out = []
         for body in variants:
             for combo in combos:

@@ -13,12 +13,15 @@ from omegaconf import OmegaConf
 
 from graspaff.config import GraspaffConfig
 from graspaff.data import embedded_worlds
+from graspaff.pipeline import Stages, run_algorithm1
 from graspaff.plugins import get_plugin_manager, load_registries
 from graspaff.registry import Registries, RunContext
 from graspaff.types import (
     CameraFrame,
     ExecutionResult,
     GraspAffordance,
+    GraspScene,
+    Gripper,
     GripperPose,
     Labels,
     NoResult,
@@ -81,6 +84,12 @@ def test_examples_work_as_a_pipeline(registries: Registries, tmp_path: Path) -> 
     kb.fit(embedded_worlds(300, 0, 0.1), ["category"], np.random.default_rng(0))
     ga = kb.predict(Labels.certain({"category": "crockery"}))
     assert isinstance(ga, GraspAffordance) and np.isclose(ga.p.sum(), 1.0)
+    visual = registries["reasoner"].build("pair_frequency")
+    visual.fit(
+        embedded_worlds(300, 0, 0.1), ["shape", "material", "texture"], np.random.default_rng(0)
+    )
+    unseen = visual.predict(Labels.certain({"shape": "cylinder", "material": "adamant"}))
+    assert np.isclose(unseen.p.sum(), 1.0) and np.ptp(unseen.p) == 0.0
 
     regions = registries["regions"].build("height_bands")(frame())
     assert isinstance(regions, Regions) and regions.labels == (1, 2, 3)
@@ -89,24 +98,48 @@ def test_examples_work_as_a_pipeline(registries: Registries, tmp_path: Path) -> 
     selection = registries["select"].build("most_likely_affordance")(ga, regions.labels, None)
     assert isinstance(selection, Selection) and selection.region in regions.labels
 
-    pose = registries["grasp_pose"].build({"name": "top_down", "max_width": 1.0})(
-        regions.regions[selection.region], frame()
-    )
-    assert isinstance(pose, GripperPose) and np.allclose(pose.approach, [0, 0, -1])
-    narrow = registries["grasp_pose"].build("top_down")(regions.regions[1], frame())
-    assert isinstance(narrow, NoResult) and narrow.reason == "too_wide"
-
     class Env:
+        def __init__(self, opening: float) -> None:
+            self.opening = opening
+
         def observe(self) -> CameraFrame:
             return frame()
 
         def truth(self) -> dict[str, str]:
             return {"object": "mug"}
 
+        def gripper(self) -> Gripper:
+            return Gripper(max_opening_m=self.opening, tip_reach_m=0.02)
+
+    scene = GraspScene(regions, Env(1.0).gripper())
+    pose = registries["grasp_pose"].build({"name": "top_down", "max_width": 1.0})(
+        regions.regions[selection.region], frame(), scene
+    )
+    assert isinstance(pose, GripperPose) and np.allclose(pose.approach, [0, 0, -1])
+    narrow = registries["grasp_pose"].build("top_down")(regions.regions[1], frame(), scene)
+    assert isinstance(narrow, NoResult) and narrow.reason == "too_wide"
+
     log = tmp_path / "grasps.jsonl"
-    result = registries["send"].build({"name": "json_lines", "path": str(log)})(pose, Env())
+    send = registries["send"].build({"name": "json_lines", "path": str(log)})
+    result = send(pose, Env(1.0))
     assert isinstance(result, ExecutionResult)
     assert json.loads(log.read_text())["object"] == "mug"
+
+    # the examples as Algorithm 1 calls them
+    stages = Stages(
+        perception=registries["perception"].build("brightness"),
+        regions=registries["regions"].build("height_bands"),
+        select=registries["select"].build("most_likely_affordance"),
+        grasp_pose=registries["grasp_pose"].build({"name": "top_down", "max_width": 1.0}),
+        send=send,
+    )
+    by_place = registries["reasoner"].build("pair_frequency")
+    by_place.fit(embedded_worlds(300, 0, 0.1), ["location"], np.random.default_rng(0))
+    out = run_algorithm1(Env(1.0), stages, by_place)
+    assert out.pose is not None and out.result is not None and out.result.reason == "not_executed"
+    narrow_out = run_algorithm1(Env(0.001), stages, by_place)
+    assert narrow_out.result is None and narrow_out.failure is not None
+    assert narrow_out.failure.reason == "too_wide"
 
 
 def test_task_example_writes_its_counts(registries: Registries, tmp_path: Path) -> None:

@@ -439,7 +439,13 @@ class SapienEnvironment:
             intrinsics=K,
             extrinsics=T,
             target_id=self.target_id,
-            truth={"object": cls.name, "values": values, "region_mask": self.region_map()},
+            truth={
+                "object": cls.name,
+                "values": values,
+                "region_mask": self.region_map(),
+                "surface": self.surface_context(),
+                "support_z": float(self.world.support_top),
+            },
         )
 
     def region_map(self) -> np.ndarray:

@@ -1,4 +1,5 @@
-"""graspaff-sapien's hook implementations: scenes, robots, IK, sendToRobot, the episode task."""
+"""graspaff-sapien's hook implementations: scenes, robots, IK, the simulator's grasp planner
+(an oracle extractGraspPose), sendToRobot, the episode task."""
 
 from __future__ import annotations
 
@@ -38,6 +39,13 @@ def register_ik_solvers(register: Register) -> None:
     from graspaff_sapien.ik import PlacoIKConfig, make_placo_ik
 
     register("placo", make_placo_ik, PlacoIKConfig)
+
+
+@hookimpl
+def register_extract_grasp_pose(register: Register) -> None:
+    from graspaff_sapien.planner import SimulatorPlanner, SimulatorPlannerConfig
+
+    register("simulator", SimulatorPlanner, SimulatorPlannerConfig)
 
 
 @hookimpl

@@ -13,6 +13,7 @@ from graspaff.argtypes import at_least
 from .compiled import compile_mln, split_queries
 from .database import Database, read_databases
 from .errors import MLNError
+from .infer.driver import DEFAULT_BURN_IN, DEFAULT_CHAINS, DEFAULT_SAMPLES
 from .learn import learn
 from .model import MLN
 
@@ -54,13 +55,17 @@ def _parser() -> argparse.ArgumentParser:
     )
     qp.add_argument("--method", default="exact", choices=["exact", "gibbs", "mcsat"])
     qp.add_argument("--seed", type=int, default=0)
-    qp.add_argument("--samples", type=at_least(1), default=1000)
-    qp.add_argument("--burn-in", type=at_least(0), default=100)
-    qp.add_argument("--chains", type=at_least(1), default=4)
+    qp.add_argument("--samples", type=at_least(1), default=DEFAULT_SAMPLES, help="per chain")
+    qp.add_argument("--burn-in", type=at_least(0), default=DEFAULT_BURN_IN)
+    qp.add_argument("--chains", type=at_least(1), default=DEFAULT_CHAINS, help="run together")
     qp.add_argument(
         "--open-world", action="store_true", help="no closed-world assumption for non-query atoms"
     )
-    qp.add_argument("--json", action="store_true", help='print {"results": {...}}')
+    qp.add_argument(
+        "--json",
+        action="store_true",
+        help='print {"results": {...}} (samplers add "diagnostics": split R-hat per query)',
+    )
     return parser
 
 
@@ -99,18 +104,22 @@ def _run(args: argparse.Namespace) -> int:
                 f"--queries: {q!r} is not a declared predicate ({', '.join(mln.predicates)})"
             )
     model = compile_mln(mln, databases=dbs, max_groundings=args.max_groundings)
-    results = model.query(
-        dbs[0],
-        queries,
-        method=args.method,
+    settings = dict(
         seed=args.seed,
         samples=args.samples,
         burn_in=args.burn_in,
         chains=args.chains,
         closed_world=not args.open_world,
     )
+    output: dict[str, object] = {}
+    if args.method == "exact":
+        results = model.query(dbs[0], queries, **settings)
+    else:
+        results, output["diagnostics"] = model.sample_query(
+            dbs[0], queries, args.method, **settings
+        )
     if args.json:
-        print(json.dumps({"results": results}, indent=2))
+        print(json.dumps({"results": results, **output}, indent=2))
     else:
         width = max((len(k) for k in results), default=0)
         for name, p in results.items():

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Mapping, Sequence
+from dataclasses import replace
 from itertools import product
 
 import numpy as np
@@ -13,6 +14,15 @@ from numpy.typing import NDArray
 from .database import Database
 from .errors import MLNError, MLNEvidenceError
 from .ground import GroundModel, ground_mln
+from .infer.driver import (
+    DEFAULT_BURN_IN,
+    DEFAULT_CHAINS,
+    DEFAULT_SAMPLES,
+    RHAT_LIMIT,
+    SampleResult,
+    sample_marginals,
+    warn_if_unmixed,
+)
 from .infer.exact import exact_marginals, solve_exact
 from .infer.network import QuerySet, ReducedNetwork, prepare_evidence, reduce_network
 from .logic import And, Atom, Const, Node, Not, Var, free_variables
@@ -184,6 +194,34 @@ class CompiledModel:
             out[rows] = exact_marginals(sol, qs, local_atoms, factor)
         return out
 
+    def sample(
+        self,
+        evidence: Database | FloatArray,
+        queries: Sequence[str] | str | QuerySet,
+        method: str = "gibbs",
+        rng: np.random.Generator | None = None,
+        seed: int | None = None,
+        samples: int = DEFAULT_SAMPLES,
+        burn_in: int = DEFAULT_BURN_IN,
+        chains: int = DEFAULT_CHAINS,
+        closed_world: bool = True,
+    ) -> SampleResult:
+        """Sampled probabilities ``[Q]`` of the ground queries in one evidence world, with the
+        split R-hat of every query across chains (``gibbs`` or ``mcsat``; ``chains`` chains of
+        ``burn_in`` + ``samples`` steps run together; ``rng`` or ``seed`` required)."""
+        if method not in ("gibbs", "mcsat"):
+            raise MLNError(f"unknown sampling method {method!r}; use 'gibbs' or 'mcsat'")
+        qs = self.queries(queries)
+        ev = self._check(evidence)
+        generator = _generator(rng, seed)
+        full_ev, groups = self._groups(ev[:1], qs, closed_world)
+        rows, net = groups[0]
+        local_atoms, factor = self._local_queries(qs, net, full_ev[rows])
+        result = sample_marginals(
+            net, local_atoms, qs.signs, method, generator, samples, burn_in, chains
+        )
+        return replace(result, probs=result.probs * factor[0])
+
     def query(
         self,
         evidence: Database,
@@ -191,36 +229,66 @@ class CompiledModel:
         method: str = "exact",
         rng: np.random.Generator | None = None,
         seed: int | None = None,
-        samples: int = 1000,
-        burn_in: int = 100,
-        chains: int = 4,
+        samples: int = DEFAULT_SAMPLES,
+        burn_in: int = DEFAULT_BURN_IN,
+        chains: int = DEFAULT_CHAINS,
         closed_world: bool = True,
     ) -> dict[str, float]:
         """Marginals of the queries in one evidence world (``exact``, ``gibbs`` or ``mcsat``).
 
         Predicate queries report their atoms not given as hard evidence; samplers need ``rng`` or
-        ``seed``.
+        ``seed`` and warn (:class:`~graspaff.mln.infer.driver.MLNMixingWarning`) when the chains
+        disagree (split R-hat above :data:`~graspaff.mln.infer.driver.RHAT_LIMIT`).
         """
+        if method in ("gibbs", "mcsat"):
+            results, _ = self.sample_query(
+                evidence, queries, method, rng, seed, samples, burn_in, chains, closed_world
+            )
+            return results
+        if method != "exact":
+            raise MLNError(f"unknown inference method {method!r}; use 'exact', 'gibbs' or 'mcsat'")
         qs = self.queries(queries)
         ev = self._check(evidence)
-        if method == "exact":
-            probs = self.query_batch(ev, qs, closed_world)[0]
-        elif method in ("gibbs", "mcsat"):
-            from .infer.driver import sample_marginals
+        return self.report(ev, qs, self.query_batch(ev, qs, closed_world)[0], closed_world)
 
-            generator = _generator(rng, seed)
-            full_ev, groups = self._groups(ev, qs, closed_world)
-            rows, net = groups[0]
-            local_atoms, factor = self._local_queries(qs, net, full_ev[rows])
-            probs = (
-                sample_marginals(
-                    net, local_atoms, qs.signs, method, generator, samples, burn_in, chains
-                )
-                * factor[0]
-            )
-        else:
-            raise MLNError(f"unknown inference method {method!r}; use 'exact', 'gibbs' or 'mcsat'")
-        full = prepare_evidence(self.ground, ev, qs.predicates, closed_world)[0]
+    def sample_query(
+        self,
+        evidence: Database | FloatArray,
+        queries: Sequence[str] | str,
+        method: str = "gibbs",
+        rng: np.random.Generator | None = None,
+        seed: int | None = None,
+        samples: int = DEFAULT_SAMPLES,
+        burn_in: int = DEFAULT_BURN_IN,
+        chains: int = DEFAULT_CHAINS,
+        closed_world: bool = True,
+    ) -> tuple[dict[str, float], dict[str, object]]:
+        """:meth:`query` by a sampler, with its diagnostics: ``{"method", "chains", "samples",
+        "burn_in", "max_rhat", "rhat_limit", "mixed", "rhat": {query: split R-hat}}`` (R-hat
+        ``null`` where undefined); warns when the chains did not mix."""
+        qs = self.queries(queries)
+        ev = self._check(evidence)
+        result = self.sample(ev, qs, method, rng, seed, samples, burn_in, chains, closed_world)
+        warn_if_unmixed(result, method)
+        results = self.report(ev, qs, result.probs, closed_world)
+        rhat = self.report(ev, qs, result.rhat, closed_world)
+        diagnostics: dict[str, object] = {
+            "method": method,
+            "chains": chains,
+            "samples": samples,
+            "burn_in": burn_in,
+            "max_rhat": result.max_rhat,
+            "rhat_limit": RHAT_LIMIT,
+            "mixed": result.mixed,
+            "rhat": {k: (None if np.isnan(v) else v) for k, v in rhat.items()},
+        }
+        return results, diagnostics
+
+    def report(
+        self, evidence: FloatArray, qs: QuerySet, probs: FloatArray, closed_world: bool = True
+    ) -> dict[str, float]:
+        """``{query name: probability}``, leaving out predicate atoms given as hard evidence."""
+        full = prepare_evidence(self.ground, evidence, qs.predicates, closed_world)[0]
         hard_ev = ~np.isnan(full) & ((full == 0) | (full == 1))
         keep = ~(qs.from_predicate & hard_ev[qs.atoms[:, 0]])
         return {name: float(p) for name, p, k in zip(qs.names, probs, keep, strict=True) if k}

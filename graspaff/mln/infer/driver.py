@@ -1,7 +1,10 @@
-"""Sampling driver: runs a kernel's chains (burn-in, then samples) and averages query indicators."""
+"""Sampling driver: runs a kernel's chains (burn-in, then samples), averages query indicators and
+checks mixing across chains with the split-chain potential scale reduction (R-hat)."""
 
 from __future__ import annotations
 
+import warnings
+from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
@@ -11,15 +14,75 @@ from ..errors import MLNError
 from .kernels import GibbsKernel, MCSATKernel
 from .network import ReducedNetwork
 
-__all__ = ["Kernel", "run_chains", "sample_marginals"]
+__all__ = [
+    "DEFAULT_BURN_IN",
+    "DEFAULT_CHAINS",
+    "DEFAULT_SAMPLES",
+    "RHAT_LIMIT",
+    "Kernel",
+    "MLNMixingWarning",
+    "SampleResult",
+    "run_chains",
+    "sample_marginals",
+    "split_rhat",
+    "warn_if_unmixed",
+]
+
+DEFAULT_SAMPLES = 1000
+DEFAULT_BURN_IN = 100
+DEFAULT_CHAINS = 64
+RHAT_LIMIT = 1.05
+"""Queries whose split R-hat exceeds this are reported as not mixed."""
+
+
+class MLNMixingWarning(UserWarning):
+    """The sampler's chains disagree (split R-hat above :data:`RHAT_LIMIT`)."""
 
 
 class Kernel(Protocol):
-    def init(self, rng: np.random.Generator, chains: int) -> NDArray[np.int64]: ...
+    def init(self, rng: np.random.Generator, chains: int) -> NDArray[np.bool_]: ...
 
-    def step(self, state: NDArray[np.int64], rng: np.random.Generator) -> NDArray[np.int64]: ...
+    def step(
+        self, state: NDArray[np.bool_], rng: np.random.Generator
+    ) -> tuple[NDArray[np.bool_], NDArray[np.float64]]: ...
 
-    def worlds(self, state: NDArray[np.int64]) -> NDArray[np.bool_]: ...
+
+@dataclass(frozen=True)
+class SampleResult:
+    """Sampled query probabilities and, per query, the split R-hat across chains."""
+
+    probs: NDArray[np.float64]
+    rhat: NDArray[np.float64]
+    samples: int
+    chains: int
+
+    @property
+    def max_rhat(self) -> float:
+        finite = self.rhat[~np.isnan(self.rhat)]
+        return float(finite.max()) if len(finite) else 1.0
+
+    @property
+    def mixed(self) -> bool:
+        return self.max_rhat <= RHAT_LIMIT
+
+
+def split_rhat(
+    first: NDArray[np.float64], second: NDArray[np.float64], n: int
+) -> NDArray[np.float64]:
+    """Split-chain R-hat of 0/1 indicators from per-chain means of the two halves ``[chains, Q]``
+    (``n`` samples per half; a 0/1 sequence of mean ``m`` has variance ``m(1 − m) n/(n − 1)``).
+
+    ``nan`` where there are too few samples; ``1`` where every half-chain has the same constant
+    value; ``inf`` where the half-chains are constant but disagree."""
+    if n < 2:
+        return np.full(first.shape[1], np.nan)
+    means = np.concatenate([first, second], axis=0)
+    within = (means * (1 - means) * n / (n - 1)).mean(0)
+    between = n * means.var(0, ddof=1)
+    pooled = (n - 1) / n * within + between / n
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rhat = np.sqrt(pooled / within)
+    return np.where(within > 0, rhat, np.where(between > 0, np.inf, 1.0))
 
 
 def run_chains(
@@ -30,19 +93,46 @@ def run_chains(
     samples: int,
     burn_in: int,
     chains: int,
-) -> NDArray[np.float64]:
-    """Mean over ``chains × samples`` states of the conjunctions ``worlds[:, atoms] == signs``."""
+) -> SampleResult:
+    """Mean over ``chains × samples`` states of the conjunctions ``world[:, atoms] == signs``.
+
+    A query of one literal on a hidden atom averages the atom's conditional probability at its
+    update instead of its 0/1 value (Rao-Blackwellisation: the same mean, a smaller variance); the
+    split R-hat is computed from the 0/1 values.
+    """
     if samples < 1 or chains < 1 or burn_in < 0:
         raise MLNError("samples and chains must be positive, burn_in non-negative")
     state = kernel.init(rng, chains)
     for _ in range(burn_in):
-        state = kernel.step(state, rng)
-    total = np.zeros(indicator_atoms.shape[0])
-    for _ in range(samples):
-        state = kernel.step(state, rng)
-        worlds = kernel.worlds(state)
-        total += (worlds[:, indicator_atoms] == indicator_signs).all(-1).sum(0)
-    return total / (samples * chains)
+        state, _ = kernel.step(state, rng)
+    hidden = state.shape[1] - 3
+    # literals off the hidden atoms are padding (TRUE, true) here
+    is_hidden = indicator_atoms < hidden
+    single = is_hidden.sum(-1) == 1
+    column = is_hidden.argmax(-1)
+    rows = np.arange(len(indicator_atoms))
+    rb_atoms = np.where(single, indicator_atoms[rows, column], 0)
+    rb_signs = indicator_signs[rows, column]
+    half = samples // 2
+    n_q = indicator_atoms.shape[0]
+    halves = np.zeros((2, chains, n_q))
+    total = np.zeros(n_q)
+    for i in range(samples):
+        state, atom_probs = kernel.step(state, rng)
+        hit = (state[:, indicator_atoms] == indicator_signs).all(-1)
+        if hidden:
+            p_true = atom_probs[:, rb_atoms]
+            value = np.where(single, np.where(rb_signs, p_true, 1.0 - p_true), hit)
+        else:
+            value = hit.astype(float)
+        total += value.sum(0)
+        if i < half:
+            halves[0] += hit
+        elif i >= samples - half:
+            halves[1] += hit
+    probs = total / (samples * chains)
+    rhat = split_rhat(halves[0] / max(half, 1), halves[1] / max(half, 1), half)
+    return SampleResult(probs, rhat, samples, chains)
 
 
 def sample_marginals(
@@ -54,10 +144,22 @@ def sample_marginals(
     samples: int,
     burn_in: int,
     chains: int,
-) -> NDArray[np.float64]:
+) -> SampleResult:
     """Query probabilities in world 0 of ``net`` by Gibbs or MC-SAT (hidden literals only)."""
     kernel: Kernel = GibbsKernel(net) if method == "gibbs" else MCSATKernel(net)
     h = net.n_hidden
     atoms = np.where(local_atoms >= 0, local_atoms, h + 1)
     sg = np.where(local_atoms >= 0, signs, True)
     return run_chains(kernel, atoms, sg, rng, samples, burn_in, chains)
+
+
+def warn_if_unmixed(result: SampleResult, method: str) -> None:
+    """Warn (:class:`MLNMixingWarning`) when the chains of ``result`` did not mix."""
+    if not result.mixed:
+        hint = " (MC-SAT suits near-deterministic formulas)" if method == "gibbs" else ""
+        warnings.warn(
+            f"{method}: the chains disagree (split R-hat {result.max_rhat:.3g} > {RHAT_LIMIT}); "
+            f"the marginals are unreliable, run more samples or other settings{hint}",
+            MLNMixingWarning,
+            stacklevel=3,
+        )

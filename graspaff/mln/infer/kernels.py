@@ -1,306 +1,353 @@
 """Markov-chain kernels over the blocks of a reduced network (kept apart from the driver, numpyro
 style).
 
-Each kernel has ``init(rng, chains) -> state``, ``step(state, rng) -> state`` and ``worlds(state)``;
-``state`` is the ``[chains, n_blocks]`` array of block states, every random draw comes from the
-``numpy.random.Generator`` passed in.
+Each kernel has ``init(rng, chains) -> state`` and ``step(state, rng) -> (state, atom_probs)``.
+``state`` is the ``[chains, h + 3]`` boolean array of local worlds (columns ``h`` FALSE, ``h + 1``
+TRUE, ``h + 2`` scratch), so many chains advance together as array operations; ``atom_probs``
+``[chains, h]`` are the atoms' conditional probabilities of being true at their last update.
+Every random draw comes from the ``numpy.random.Generator`` passed in.
+
+Both kernels update *sampling blocks* one colour at a time: a block is a binary atom, a functional
+block (its one-hot states), or a group of those joined because a hard or near-deterministic formula
+ties them (its joint states, those breaking a hard formula inside the group removed).  Blocks of one
+colour of a greedy colouring share no formula, so their conditionals are computed and drawn
+together: for every (formula, block) pair the formula's truth is evaluated under each state of the
+block, and the per-state sums give the block's conditional.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
-from itertools import product
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import MLNInferenceError
+from ..ground import BlockTable
 from .network import ReducedNetwork
 
-__all__ = ["GibbsKernel", "MCSATKernel"]
+__all__ = ["GibbsKernel", "MCSATKernel", "SamplingBlocks", "sampling_blocks"]
 
 BoolArray = NDArray[np.bool_]
 IntArray = NDArray[np.int64]
 FloatArray = NDArray[np.float64]
 
-_MAX_NEGATED_CLAUSES = 1024
+NEAR_DETERMINISTIC = 4.0
+"""Formulas with ``|weight|`` at least this (or hard) join the blocks they touch."""
+MERGE_LIMIT = 64
+"""Most joint states (before removing those breaking hard formulas) of a joined block."""
+INIT_SWEEPS = 200
 
 
-class _BlockKernel:
-    """Shared plumbing: block states ↔ local worlds (``h`` FALSE, ``h+1`` TRUE, ``h+2`` scratch)."""
+@dataclass(frozen=True)
+class SamplingBlocks:
+    """The blocks a kernel updates: a :class:`BlockTable` over the network's local atoms."""
 
-    def __init__(self, net: ReducedNetwork, world: int) -> None:
-        self.net = net
-        self.h = net.n_hidden
-        blocks = net.blocks
-        self.blocks = blocks
-        self.block_atoms = np.where(blocks.atoms < 0, self.h + 2, blocks.atoms)
-        self.weights = net.weights[world]
-        self.hard = net.hard[world]
-        self.used = np.flatnonzero((self.weights != 0) | self.hard)
-        self.movable = np.flatnonzero(blocks.nstates > 1)
-
-    def worlds(self, state: IntArray) -> BoolArray:
-        chains = state.shape[0]
-        out = np.zeros((chains, self.h + 3), dtype=bool)
-        out[:, self.h + 1] = True
-        nb = self.blocks.size
-        if nb:
-            vals = self.blocks.states[np.arange(nb)[None, :], state]
-            out[np.arange(chains)[:, None, None], self.block_atoms[None]] = vals
-        out[:, self.h + 2] = False
-        return out
-
-    def random_state(self, rng: np.random.Generator, chains: int) -> IntArray:
-        return (rng.random((chains, self.blocks.size)) * self.blocks.nstates[None]).astype(np.int64)
-
-    def _metropolis(
-        self,
-        state: IntArray,
-        clauses: tuple[IntArray, BoolArray],
-        active: BoolArray,
-        rng: np.random.Generator,
-        steps: int,
-        temperature: float,
-    ) -> tuple[IntArray, IntArray]:
-        """Metropolis moves on ``#unsatisfied active clauses`` with symmetric single-block
-        proposals."""
-        atoms, signs = clauses
-        state = state.copy()
-        rows = np.arange(state.shape[0])
-
-        def cost(worlds: BoolArray) -> IntArray:
-            return ((~(worlds[:, atoms] == signs).any(-1)) & active).sum(-1)
-
-        worlds = self.worlds(state)
-        current = cost(worlds)
-        if len(self.movable) == 0:
-            return state, current
-        for _ in range(steps):
-            b = self.movable[rng.integers(len(self.movable), size=len(rows))]
-            k = self.blocks.nstates[b]
-            old = state[rows, b]
-            r = (rng.random(len(rows)) * (k - 1)).astype(np.int64)
-            new = r + (r >= old)
-            proposal = worlds.copy()
-            proposal[rows[:, None], self.block_atoms[b]] = self.blocks.states[b, new]
-            proposal[:, self.h + 2] = False
-            c_new = cost(proposal)
-            accept = (c_new <= current) | (
-                rng.random(len(rows)) < np.exp(-(c_new - current) / temperature)
-            )
-            state[rows[accept], b[accept]] = new[accept]
-            worlds[accept] = proposal[accept]
-            current = np.where(accept, c_new, current)
-        return state, current
-
-    def _hard_clauses(self) -> tuple[IntArray, BoolArray]:
-        hard = [u for u in self.used if self.hard[u]]
-        return _flatten([c for u in hard for c in _clauses(self.net, int(u))], self.h)
-
-    def satisfy_hard(self, state: IntArray, rng: np.random.Generator) -> IntArray:
-        clauses = self._hard_clauses()
-        if len(clauses[0]) == 0:
-            return state
-        active = np.ones((state.shape[0], len(clauses[0])), dtype=bool)
-        for _ in range(50):
-            state, cost = self._metropolis(
-                state, clauses, active, rng, 4 * max(1, self.blocks.size), 0.2
-            )
-            if (cost == 0).all():
-                return state
-        raise MLNInferenceError("no state satisfying the hard formulas and the evidence was found")
+    table: BlockTable
+    joined: int  # how many blocks of the network were joined into larger ones
 
 
-def _clauses(net: ReducedNetwork, u: int) -> list[list[tuple[int, bool]]]:
-    """The non-trivial clauses of pattern ``u`` as (local atom, sign) lists."""
+def _find(parent: list[int], b: int) -> int:
+    while parent[b] != b:
+        parent[b] = parent[parent[b]]
+        b = parent[b]
+    return b
+
+
+def _pattern_blocks(net: ReducedNetwork, of_atom: IntArray, u: int) -> list[int]:
     h = net.n_hidden
-    out = []
-    for atoms, signs in zip(net.atoms[u], net.signs[u], strict=True):
-        lits = [(int(a), bool(s)) for a, s in zip(atoms, signs, strict=True) if a < h]
-        if any(a == h + 1 and s for a, s in zip(atoms, signs, strict=True)):
-            continue
-        out.append(lits)
-    return out
+    return sorted({int(b) for b in of_atom[np.minimum(net.atoms[u], h + 1)].ravel() if b >= 0})
 
 
-def _negated(clauses: list[list[tuple[int, bool]]]) -> list[list[tuple[int, bool]]]:
-    """CNF of the negation of a CNF (one negated literal chosen from every clause)."""
-    size = 1
-    for c in clauses:
-        size *= len(c)
-    if size > _MAX_NEGATED_CLAUSES:
-        raise MLNInferenceError(
-            "a negatively weighted formula is too large for MC-SAT's clause form"
-        )
-    return [[(a, not s) for a, s in combo] for combo in product(*clauses)]
+def sampling_blocks(net: ReducedNetwork, world: int = 0) -> SamplingBlocks:
+    """Join the network's blocks along hard / near-deterministic formulas (up to
+    :data:`MERGE_LIMIT` joint states each) and enumerate the joint states."""
+    base = net.blocks
+    h = net.n_hidden
+    weights, hard = net.weights[world], net.hard[world]
+    strong = np.flatnonzero(hard | (np.abs(weights) >= NEAR_DETERMINISTIC))
+    parent = list(range(base.size))
+    size = [int(k) for k in base.nstates]
+    for u in strong:
+        touched = _pattern_blocks(net, base.of_atom, int(u))
+        for b in touched[1:]:
+            ra, rb = _find(parent, touched[0]), _find(parent, b)
+            if ra != rb and size[ra] * size[rb] <= MERGE_LIMIT:
+                parent[rb] = ra
+                size[ra] *= size[rb]
+    groups: dict[int, list[int]] = {}
+    for b in range(base.size):
+        groups.setdefault(_find(parent, b), []).append(b)
+    if len(groups) == base.size:
+        return SamplingBlocks(base, 0)
+    hard_pats = [
+        (int(u), set(_pattern_blocks(net, base.of_atom, int(u)))) for u in np.flatnonzero(hard)
+    ]
+    atoms_list: list[IntArray] = []
+    tables: list[BoolArray] = []
+    for members in groups.values():
+        atoms = np.concatenate([base.atoms[b][base.atoms[b] >= 0] for b in members])
+        parts = [base.states[b, : base.nstates[b], : (base.atoms[b] >= 0).sum()] for b in members]
+        grid = np.indices([len(p) for p in parts]).reshape(len(parts), -1)
+        table = np.concatenate([p[grid[i]] for i, p in enumerate(parts)], axis=1)
+        inside = [u for u, bs in hard_pats if bs and bs <= set(members)]
+        if inside:
+            world_arr = np.zeros((len(table), h + 2), dtype=bool)
+            world_arr[:, h + 1] = True
+            world_arr[:, atoms] = table
+            ok = net.truth(world_arr)[:, inside].all(-1)
+            if not ok.any():
+                raise MLNInferenceError("the evidence contradicts the hard formulas")
+            table = table[ok]
+        atoms_list.append(atoms)
+        tables.append(table)
+    nb = len(tables)
+    width = max(len(a) for a in atoms_list)
+    kmax = max(2, max(len(t) for t in tables))
+    atoms_arr = np.full((nb, width), -1, dtype=np.int64)
+    states = np.zeros((nb, kmax, width), dtype=bool)
+    nstates = np.zeros(nb, dtype=np.int64)
+    of_atom = np.full(h + 2, -1, dtype=np.int64)
+    pos = np.zeros(h + 2, dtype=np.int64)
+    for b, (atoms, table) in enumerate(zip(atoms_list, tables, strict=True)):
+        atoms_arr[b, : len(atoms)] = atoms
+        states[b, : len(table), : len(atoms)] = table
+        nstates[b] = len(table)
+        of_atom[atoms] = b
+        pos[atoms] = np.arange(len(atoms))
+    table_ = BlockTable(atoms_arr, states, nstates, of_atom, pos)
+    return SamplingBlocks(table_, base.size - nb)
 
 
-def _flatten(clauses: list[list[tuple[int, bool]]], h: int) -> tuple[IntArray, BoolArray]:
-    width = max((len(c) for c in clauses), default=1)
-    atoms = np.full((len(clauses), width), h, dtype=np.int64)
-    signs = np.ones((len(clauses), width), dtype=bool)
-    for i, c in enumerate(clauses):
-        for j, (a, s) in enumerate(c):
-            atoms[i, j], signs[i, j] = a, s
-    return atoms, signs
+@dataclass(frozen=True)
+class _Colour:
+    """Blocks updated together and their (formula, block) pairs."""
+
+    atoms: IntArray  # [M, A] local atoms of the blocks (pad: scratch column)
+    states: BoolArray  # [M, K, A]
+    invalid: BoolArray  # [M, K] padding states
+    pattern: IntArray  # [P] the pair's formula
+    lits: IntArray  # [P, C, L]
+    signs: BoolArray  # [P, C, L]
+    outside: BoolArray  # [P, C, L] literal not in the pair's block
+    bits: NDArray[np.unsignedinteger]  # [C] bit of each clause
+    inside_bits: NDArray[
+        np.unsignedinteger
+    ]  # [P, K] clauses the block's literals satisfy in state k (bit set)
+    full: NDArray[np.unsignedinteger]  # [P, 1] all clause bits
+    padded: bool  # some block has fewer states than K
+    incidence: FloatArray  # [M, P] pair → block
 
 
-@dataclass
-class _Color:
-    blocks: IntArray
-    lits: IntArray
-    signs: BoolArray
-    inside: BoolArray
-    state_vals: BoolArray
-    weights: FloatArray
-    hard: BoolArray
-    incidence: FloatArray
+class _Sweeper:
+    """One sweep over all colours, with the per-formula terms given by the caller."""
 
-
-class GibbsKernel(_BlockKernel):
-    """Block Gibbs sampling: each block (binary atom or functional block) is drawn from its
-    conditional
-    given its Markov blanket; blocks of one colour of a greedy graph colouring are updated together.
-    """
-
-    def __init__(self, net: ReducedNetwork, world: int = 0) -> None:
-        super().__init__(net, world)
-        blocks, h = self.blocks, self.h
-        pat_blocks = [
-            sorted(
-                {int(b) for b in blocks.of_atom[np.minimum(net.atoms[u], h + 1)].ravel() if b >= 0}
-            )
-            for u in self.used
-        ]
+    def __init__(self, net: ReducedNetwork, used: IntArray, blocks: BlockTable) -> None:
+        h = net.n_hidden
+        self.h = h
+        pat_blocks = [_pattern_blocks(net, blocks.of_atom, int(u)) for u in used]
         adj: list[set[int]] = [set() for _ in range(blocks.size)]
         for bs in pat_blocks:
             for b in bs:
                 adj[b].update(x for x in bs if x != b)
-        color = np.full(blocks.size, -1)
-        for b in sorted(range(blocks.size), key=lambda x: -len(adj[x])):
-            taken = {color[x] for x in adj[b]}
-            color[b] = next(c for c in range(blocks.size + 1) if c not in taken)
+        colour = np.full(blocks.size, -1)
+        for b in sorted(range(blocks.size), key=lambda x: (-len(adj[x]), x)):
+            taken = {int(colour[x]) for x in adj[b]}
+            colour[b] = next(c for c in range(blocks.size + 1) if c not in taken)
         k = blocks.states.shape[1]
-        self.colors = []
-        for c in range(int(color.max()) + 1 if blocks.size else 0):
-            members = np.flatnonzero(color == c)
+        n_clauses = net.atoms.shape[1]
+        if n_clauses > 62:
+            raise MLNInferenceError(
+                f"a formula has {n_clauses} clauses in CNF; the samplers take at most 62"
+            )
+        dtype = next(
+            t for t in (np.uint8, np.uint16, np.uint32, np.uint64) if np.iinfo(t).bits >= n_clauses
+        )
+        bits = np.left_shift(1, np.arange(n_clauses)).astype(dtype)
+        self.colours: list[_Colour] = []
+        for c in range(int(colour.max()) + 1 if blocks.size else 0):
+            members = np.flatnonzero(colour == c)
             where = {int(b): i for i, b in enumerate(members)}
             pick = [(j, where[b]) for j, bs in enumerate(pat_blocks) for b in bs if b in where]
-            p_idx = self.used[[j for j, _ in pick]] if pick else np.zeros(0, dtype=np.int64)
+            p_idx = used[[j for j, _ in pick]] if pick else np.zeros(0, dtype=np.int64)
             p_blk = np.array([i for _, i in pick], dtype=np.int64)
             lits = net.atoms[p_idx]
             owner = members[p_blk]
-            inside = blocks.of_atom[np.minimum(lits, h + 1)] == owner[:, None, None]
-            pos = blocks.pos_of_atom[np.minimum(lits, h + 1)]
-            state_vals = blocks.states[
+            inside = blocks.of_atom[lits] == owner[:, None, None]
+            pos = blocks.pos_of_atom[lits]
+            values = blocks.states[
                 owner[:, None, None, None], np.arange(k)[None, :, None, None], pos[:, None]
             ]
-            incidence = np.zeros((len(p_idx), len(members)))
-            incidence[np.arange(len(p_idx)), p_blk] = 1.0
-            self.colors.append(
-                _Color(
-                    members,
-                    lits,
-                    net.signs[p_idx],
-                    inside,
-                    state_vals,
-                    self.weights[p_idx],
-                    self.hard[p_idx],
-                    incidence,
+            incidence = np.zeros((len(members), len(p_idx)))
+            incidence[p_blk, np.arange(len(p_idx))] = 1.0
+            self.colours.append(
+                _Colour(
+                    atoms=np.where(blocks.atoms[members] < 0, h + 2, blocks.atoms[members]),
+                    states=blocks.states[members],
+                    invalid=np.arange(k)[None, :] >= blocks.nstates[members][:, None],
+                    pattern=p_idx,
+                    lits=lits,
+                    signs=net.signs[p_idx],
+                    outside=~inside,
+                    bits=bits,
+                    inside_bits=(inside[:, None] & (values == net.signs[p_idx][:, None])).any(-1)
+                    @ bits,
+                    full=np.full((len(p_idx), 1), bits.sum(), dtype=dtype),
+                    padded=bool((np.arange(k)[None, :] >= blocks.nstates[members][:, None]).any()),
+                    incidence=incidence,
                 )
             )
 
-    def init(self, rng: np.random.Generator, chains: int) -> IntArray:
-        return self.satisfy_hard(self.random_state(rng, chains), rng)
+    def sweep(
+        self,
+        world: BoolArray,
+        rng: np.random.Generator,
+        weights: FloatArray | None,
+        need_true: BoolArray,
+        need_false: BoolArray | None,
+        penalty: float = math.inf,
+    ) -> tuple[BoolArray, FloatArray]:
+        """Draw every block from its conditional given the rest, in place in ``world``; also
+        return each atom's conditional probability of being true ``[chains, h]`` at its update
+        (a Rao-Blackwellised estimate of its marginal).
 
-    def step(self, state: IntArray, rng: np.random.Generator) -> IntArray:
-        state = state.copy()
-        k = self.blocks.states.shape[1]
-        for col in self.colors:
-            worlds = self.worlds(state)
-            current = worlds[:, col.lits]
-            vals = np.where(col.inside[None, :, None], col.state_vals[None], current[:, :, None])
-            truth = (vals == col.signs[None, :, None]).any(-1).all(-1)
-            energy = np.einsum("cpk,pm->cmk", truth * col.weights[None, :, None], col.incidence)
-            broken = (
-                np.einsum(
-                    "cpk,pm->cmk", (~truth & col.hard[None, :, None]).astype(float), col.incidence
+        The log-potential of a block state sums ``weights[u]`` of the formulas it makes true,
+        minus ``penalty`` for each formula with ``need_true`` (``[U]`` or ``[chains, U]``) it
+        makes false and each with ``need_false`` it makes true.
+        """
+        chains = world.shape[0]
+        atom_probs = np.zeros((chains, self.h + 3))
+        for col in self.colours:
+            outside_bits = ((world[:, col.lits] == col.signs) & col.outside).any(-1) @ col.bits
+            # truth [P, chains, K] of each pair's formula under each state of its block
+            truth = (outside_bits.T[:, :, None] | col.inside_bits[:, None, :]) == col.full[
+                :, :, None
+            ]
+            n_pairs, n_members = len(col.pattern), len(col.atoms)
+            flat = truth.reshape(n_pairs, -1)
+            if weights is None:
+                energy = np.zeros((n_members, chains, truth.shape[2]))
+            else:
+                energy = ((col.incidence * weights[col.pattern]) @ flat).reshape(
+                    n_members, chains, -1
                 )
-                > 0
+            nt = need_true[..., col.pattern].T.reshape(n_pairs, -1, 1)
+            if nt.any() or need_false is not None:
+                broken = ~truth & nt
+                if need_false is not None:
+                    broken |= truth & need_false[..., col.pattern].T.reshape(n_pairs, -1, 1)
+                n_broken = (col.incidence @ broken.reshape(n_pairs, -1)).reshape(energy.shape)
+                if math.isinf(penalty):
+                    energy = np.where(n_broken > 0, -np.inf, energy)
+                else:
+                    energy = energy - penalty * n_broken
+            energy = energy.transpose(1, 0, 2)  # [chains, M, K]
+            if col.padded:
+                energy = np.where(col.invalid[None], -np.inf, energy)
+            top = energy.max(-1, keepdims=True)
+            stuck = np.isneginf(top[..., 0])
+            prob = np.exp(energy - np.where(stuck[..., None], 0.0, top))
+            cum = np.cumsum(prob, axis=-1)
+            u = rng.random((chains, len(col.atoms), 1)) * cum[..., -1:]
+            draw = np.minimum((cum <= u).sum(-1), col.states.shape[1] - 1)
+            new = col.states[np.arange(len(col.atoms))[None], draw]
+            current = world[:, col.atoms]
+            world[:, col.atoms] = np.where(stuck[..., None], current, new)
+            world[:, self.h + 2] = False
+            cond = np.einsum("cmk,mka->cma", prob / cum[..., -1:], col.states)
+            atom_probs[:, col.atoms] = np.where(stuck[..., None], current, cond)
+        return world, atom_probs[:, : self.h]
+
+
+class _BlockKernel:
+    """Shared plumbing: random initial worlds satisfying the hard formulas."""
+
+    def __init__(self, net: ReducedNetwork, world: int) -> None:
+        self.net = net
+        self.h = net.n_hidden
+        self.weights = net.weights[world]
+        self.hard = net.hard[world]
+        self.used = np.flatnonzero((self.weights != 0) | self.hard)
+        self.blocks = sampling_blocks(net, world)
+        self.sweeper = _Sweeper(net, self.used, self.blocks.table)
+
+    def random_worlds(self, rng: np.random.Generator, chains: int) -> BoolArray:
+        table = self.blocks.table
+        world = np.zeros((chains, self.h + 3), dtype=bool)
+        world[:, self.h + 1] = True
+        if table.size:
+            draw = (rng.random((chains, table.size)) * table.nstates[None]).astype(np.int64)
+            vals = table.states[np.arange(table.size)[None], draw]
+            world[:, np.where(table.atoms < 0, self.h + 2, table.atoms)] = vals
+            world[:, self.h + 2] = False
+        return world
+
+    def pattern_truth(self, world: BoolArray) -> BoolArray:
+        """Truth ``[chains, U]`` of every formula of the network."""
+        return self.net.truth(world[:, : self.h + 2])
+
+    def init(self, rng: np.random.Generator, chains: int) -> BoolArray:
+        """Random worlds, then annealed sweeps on the number of broken hard formulas until every
+        chain satisfies them."""
+        world = self.random_worlds(rng, chains)
+        if not self.hard.any():
+            return world
+        hard = self.hard[None]
+        done = np.asarray(self.pattern_truth(world)[:, self.hard].all(-1), dtype=bool)
+        for i in range(INIT_SWEEPS):
+            if done.all():
+                return world
+            trial, _ = self.sweeper.sweep(
+                world.copy(), rng, None, hard, None, penalty=1.0 + 4.0 * i / INIT_SWEEPS
             )
-            invalid = np.arange(k)[None, :] >= self.blocks.nstates[col.blocks][:, None]
-            energy = np.where(broken | invalid[None], -np.inf, energy)
-            stuck = np.isneginf(energy).all(-1)
-            draw = np.argmax(energy + rng.gumbel(size=energy.shape), axis=-1)
-            state[:, col.blocks] = np.where(stuck, state[:, col.blocks], draw)
-        return state
+            world = np.where(done[:, None], world, trial)
+            done |= np.asarray(self.pattern_truth(world)[:, self.hard].all(-1), dtype=bool)
+        if done.all():
+            return world
+        raise MLNInferenceError("no state satisfying the hard formulas and the evidence was found")
+
+
+class GibbsKernel(_BlockKernel):
+    """Block Gibbs sampling: each sampling block is drawn from its conditional given its Markov
+    blanket, one colour of blocks at a time, for all chains at once."""
+
+    def __init__(self, net: ReducedNetwork, world: int = 0) -> None:
+        super().__init__(net, world)
+        self.soft = np.where(self.hard, 0.0, self.weights)
+
+    def step(self, state: BoolArray, rng: np.random.Generator) -> tuple[BoolArray, FloatArray]:
+        return self.sweeper.sweep(state.copy(), rng, self.soft, self.hard, None)
 
 
 class MCSATKernel(_BlockKernel):
     """MC-SAT (Poon & Domingos 2006): slice sampling over the formulas' constraints.
 
-    Each step keeps every satisfied positive-weight formula (and every falsified negative-weight
-    one,
-    as its negation) with probability ``1 − exp(−|w|)``, plus all hard ones, then moves within the
-    solutions of the kept constraints with SampleSAT's annealing moves at a fixed temperature.  The
-    proposals are symmetric, so the final state — kept only if it satisfies every constraint,
-    otherwise
-    the chain stays — is a reversible move for the uniform distribution over the solutions.
+    Each step keeps every satisfied positive-weight formula, and every falsified negative-weight
+    one (as its negation), with probability ``1 − exp(−|w|)``, plus all hard ones; the chain then
+    moves within the worlds satisfying the kept constraints by ``sweeps`` block-Gibbs sweeps of the
+    uniform distribution over them (each block drawn uniformly among its states that keep every
+    kept constraint).  Starting from the current world, which satisfies them, these moves leave
+    the uniform distribution over the slice invariant, so the chain has the MLN's distribution as
+    its stationary distribution; joined blocks (see :func:`sampling_blocks`) and functional
+    blocks move as one.
     """
 
-    def __init__(
-        self,
-        net: ReducedNetwork,
-        world: int = 0,
-        sat_steps: int | None = None,
-        temperature: float = 0.5,
-    ) -> None:
+    def __init__(self, net: ReducedNetwork, world: int = 0, sweeps: int = 2) -> None:
         super().__init__(net, world)
-        clauses: list[list[tuple[int, bool]]] = []
-        owner: list[int] = []
-        kinds: list[int] = []
-        probs: list[float] = []
-        patterns: list[int] = []
-        for u in self.used:
-            base = _clauses(net, int(u))
-            w = float(self.weights[u])
-            if self.hard[u]:
-                kind, cl, prob = 0, base, 1.0
-            elif w > 0:
-                kind, cl, prob = 1, base, -np.expm1(-w)
-            else:
-                kind, cl, prob = -1, _negated(base), -np.expm1(w)
-            c_id = len(kinds)
-            kinds.append(kind)
-            probs.append(prob)
-            patterns.append(int(u))
-            clauses.extend(cl)
-            owner.extend([c_id] * len(cl))
-        self.clauses = _flatten(clauses, self.h)
-        self.owner = np.asarray(owner, dtype=np.int64)
-        self.kinds = np.asarray(kinds, dtype=np.int64)
-        self.probs = np.asarray(probs, dtype=float)
-        self.patterns = np.asarray(patterns, dtype=np.int64)
-        self.sat_steps = sat_steps if sat_steps is not None else max(10, 4 * self.blocks.size)
-        self.temperature = temperature
+        w = np.where(self.hard, 0.0, self.weights)
+        self.keep_prob = -np.expm1(-np.abs(w))
+        self.positive = w > 0
+        self.negative = w < 0
+        self.sweeps = sweeps
 
-    def init(self, rng: np.random.Generator, chains: int) -> IntArray:
-        return self.satisfy_hard(self.random_state(rng, chains), rng)
-
-    def step(self, state: IntArray, rng: np.random.Generator) -> IntArray:
-        if len(self.kinds) == 0:
-            return self.random_state(rng, state.shape[0])
-        worlds = self.worlds(state)
-        truth = (
-            self.net.truth(worlds)[:, self.patterns]
-            if len(self.patterns)
-            else np.zeros((state.shape[0], 0), bool)
-        )
-        coin = rng.random(truth.shape) < self.probs[None]
-        keep = (self.kinds == 0)[None] | (coin & np.where(self.kinds[None] > 0, truth, ~truth))
-        active = keep[:, self.owner]
-        moved, cost = self._metropolis(
-            state, self.clauses, active, rng, self.sat_steps, self.temperature
-        )
-        return np.where((cost == 0)[:, None], moved, state)
+    def step(self, state: BoolArray, rng: np.random.Generator) -> tuple[BoolArray, FloatArray]:
+        world = state.copy()
+        truth = self.pattern_truth(world)
+        coin = rng.random(truth.shape) < self.keep_prob[None]
+        need_true = self.hard[None] | (coin & truth & self.positive[None])
+        need_false = coin & ~truth & self.negative[None]
+        probs = np.zeros((world.shape[0], self.h))
+        for _ in range(self.sweeps):
+            world, probs = self.sweeper.sweep(world, rng, None, need_true, need_false)
+        return world, probs

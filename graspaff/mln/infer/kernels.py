@@ -321,25 +321,32 @@ class GibbsKernel(_BlockKernel):
 
 
 class MCSATKernel(_BlockKernel):
-    """MC-SAT (Poon & Domingos 2006): slice sampling over the formulas' constraints.
+    """MC-SAT (Poon & Domingos 2006): slice sampling over the formulas' constraints, interleaved
+    with block-Gibbs sweeps.
 
     Each step keeps every satisfied positive-weight formula, and every falsified negative-weight
     one (as its negation), with probability ``1 − exp(−|w|)``, plus all hard ones; the chain then
     moves within the worlds satisfying the kept constraints by ``sweeps`` block-Gibbs sweeps of the
     uniform distribution over them (each block drawn uniformly among its states that keep every
     kept constraint).  Starting from the current world, which satisfies them, these moves leave
-    the uniform distribution over the slice invariant, so the chain has the MLN's distribution as
-    its stationary distribution; joined blocks (see :func:`sampling_blocks`) and functional
-    blocks move as one.
+    the uniform distribution over the slice invariant, so the slice step has the MLN's
+    distribution as its stationary distribution.  ``gibbs_sweeps`` sweeps of :class:`GibbsKernel`
+    follow (they leave the same distribution invariant); they move the blocks a kept constraint
+    pins, which the slice moves alone do slowly.  Joined blocks (see :func:`sampling_blocks`) and
+    functional blocks move as one.
     """
 
-    def __init__(self, net: ReducedNetwork, world: int = 0, sweeps: int = 2) -> None:
+    def __init__(
+        self, net: ReducedNetwork, world: int = 0, sweeps: int = 1, gibbs_sweeps: int = 1
+    ) -> None:
         super().__init__(net, world)
         w = np.where(self.hard, 0.0, self.weights)
+        self.soft = w
         self.keep_prob = -np.expm1(-np.abs(w))
         self.positive = w > 0
         self.negative = w < 0
         self.sweeps = sweeps
+        self.gibbs_sweeps = gibbs_sweeps
 
     def step(self, state: BoolArray, rng: np.random.Generator) -> tuple[BoolArray, FloatArray]:
         world = state.copy()
@@ -350,4 +357,6 @@ class MCSATKernel(_BlockKernel):
         probs = np.zeros((world.shape[0], self.h))
         for _ in range(self.sweeps):
             world, probs = self.sweeper.sweep(world, rng, None, need_true, need_false)
+        for _ in range(self.gibbs_sweeps):
+            world, probs = self.sweeper.sweep(world, rng, self.soft, self.hard, None)
         return world, probs

@@ -1,22 +1,44 @@
-"""Benchmark of graspaff.mln on the Ardón et al. (2019) pracmln data (plain script; prints figures).
+"""Benchmark of graspaff.mln on the Ardón et al. (2019) pracmln data and pracmln's examples (plain
+script; prints figures).
 
-    python benchmarks/bench_mln.py
+    python benchmarks/bench_mln.py [--only learn|exact|samplers|meals] [--samples N --chains N ...]
 
 Figures: learning on all 703 worlds with the authors' predicate.txt + formula.txt (BPLL and PLL),
-one exact query on inference_data.txt with its answers dropped, and 1,000 queries in one batch.
+one exact query on inference_data.txt with its answers dropped, 1,000 queries in one batch; the
+samplers (time per sample = wall time / (samples x chains), worst error against exact) on every
+pracmln example query with exact references and on the authors' query world (2,000 samples); and
+parsing + grounding pracmln's ``meals`` example.  ``--samples/--chains/--burn-in`` set the sampler
+runs (default: the engine's defaults); the script uses only ``model.query``, so it also runs against
+older commits (``PYTHONPATH=<other worktree>``) for side-by-side figures.
 """
 
 from __future__ import annotations
 
+import argparse
 import functools
+import inspect
+import json
 import time
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 
+import graspaff.mln
 from graspaff.mln import MLN, compile_mln, learn, read_databases
+from graspaff.mln.compiled import CompiledModel
 
-DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "datasets" / "ardon2019"
+SHARED = Path(__file__).resolve().parents[1] / ".." / "shared" / "datasets"
+DATA = SHARED / "ardon2019"
+EXAMPLES = SHARED / "pracmln-examples"
 ANSWERS = ["hasAffordance", "graspRegion"]
+# pracmln's references hold in the open world except for these (closed-world predicates)
+CLOSED_WORLD = {"hmm", "smokers"}
+# pracmln 1.2.4 on the same examples, from the dataset README and issue 35 (not re-measured here)
+PRACMLN_NOTES = [
+    "pracmln 1.2.4 Gibbs: about 0.70 off exact on alarm noisy-or (near-deterministic logx(0)"
+    " weights), no warning",
+    "pracmln 1.2.4 parses meals (2.4 MB) in about 170 s",
+]
 
 
 def best_of(fn: Callable[[], object], repeat: int) -> float:
@@ -35,14 +57,116 @@ def report(name: str, seconds: float, target: float) -> None:
     )
 
 
+def sampler_settings(args: argparse.Namespace) -> dict[str, int]:
+    """The sampler settings given on the command line, else the engine's defaults."""
+    defaults = inspect.signature(CompiledModel.query).parameters
+    out = {}
+    for name in ("samples", "chains", "burn_in"):
+        value = getattr(args, name)
+        out[name] = value if value is not None else int(defaults[name].default)
+    return out
+
+
+def run_sampler(
+    model: CompiledModel, db: object, queries: list[str], method: str, closed: bool, **settings: int
+) -> tuple[dict[str, float], float, bool]:
+    """Results, wall time and whether the run warned (poor mixing)."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        start = time.perf_counter()
+        result = model.query(db, queries, method=method, seed=0, closed_world=closed, **settings)
+        seconds = time.perf_counter() - start
+    return result, seconds, bool(caught)
+
+
+def bench_samplers(settings: dict[str, int]) -> None:
+    n = settings["samples"] * settings["chains"]
+    print(
+        f"samplers: {settings['chains']} chains x {settings['samples']} samples"
+        f" (+{settings['burn_in']} burn-in), seed 0; per-sample time = wall / {n:,}"
+    )
+    if (EXAMPLES / "reference_marginals.json").is_file():
+        cases = json.loads((EXAMPLES / "reference_marginals.json").read_text())
+        print(f"{'example':<58} {'method':<6} {'us/sample':>10} {'wall s':>8} {'error':>8}")
+        worst = {"gibbs": 0.0, "mcsat": 0.0}
+        for case in cases:
+            name = f"{Path(case['mln']).stem} / {Path(case['dbs'][0]).stem}"
+            mln = MLN.from_file(EXAMPLES / case["mln"], grammar=case["grammar"].lower())
+            db = read_databases(EXAMPLES / case["dbs"][0], mln)[0]
+            queries = case["queries"].split(",")
+            closed = case["mln"].split("/")[0] in CLOSED_WORLD
+            model = compile_mln(mln, databases=[db])
+            exact = model.query(db, queries, closed_world=closed)
+            for method in ("gibbs", "mcsat"):
+                result, seconds, warned = run_sampler(
+                    model, db, queries, method, closed, **settings
+                )
+                error = max(abs(result[k] - exact[k]) for k in exact)
+                worst[method] = max(worst[method], error)
+                flag = "  (mixing warning)" if warned else ""
+                print(
+                    f"{name:<58} {method:<6} {seconds / n * 1e6:10.2f} {seconds:8.3f}"
+                    f" {error:8.4f}{flag}"
+                )
+        print(f"worst error: gibbs {worst['gibbs']:.4f}, mcsat {worst['mcsat']:.4f}")
+    else:
+        print(f"pracmln examples not found at {EXAMPLES}")
+    if (DATA / "learnt_mln.mln").is_file():
+        learnt = MLN.from_file(DATA / "learnt_mln.mln")
+        evidence = read_databases(DATA / "inference_data.txt", learnt)[0].without(ANSWERS)
+        model = compile_mln(learnt, databases=[evidence])
+        exact = model.query(evidence, ANSWERS)
+        small = {"samples": 100, "chains": 20, "burn_in": 20}
+        for method in ("gibbs", "mcsat"):
+            seconds = best_of(
+                lambda m=method: run_sampler(model, evidence, ANSWERS, m, True, **small), 5
+            )
+            result, _, _ = run_sampler(model, evidence, ANSWERS, method, True, **small)
+            error = max(abs(result[k] - exact[k]) for k in exact)
+            report(f"authors' query world, {method}, 20 x 100 samples", seconds, 0.2)
+            print(f"{'':<48} error {error:.4f}")
+    for note in PRACMLN_NOTES:
+        print("note:", note)
+
+
+def bench_meals() -> None:
+    path = EXAMPLES / "meals"
+    if not path.is_dir():
+        print(f"meals example not found at {path}")
+        return
+    start = time.perf_counter()
+    mln = MLN.from_file(path / "mlns" / "meals_any_for.mln", grammar="standard")
+    parsed = time.perf_counter()
+    db = read_databases(path / "dbs" / "query1.db", mln)[0]
+    compile_mln(mln, databases=[db])
+    done = time.perf_counter()
+    report("meals: parse meals_any_for.mln (2.4 MB)", parsed - start, 5.0)
+    report("meals: parse + ground (query1.db)", done - start, 5.0)
+
+
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--only", choices=["learn", "exact", "samplers", "meals"])
+    parser.add_argument("--samples", type=int)
+    parser.add_argument("--chains", type=int)
+    parser.add_argument("--burn-in", type=int)
+    args = parser.parse_args()
+    print(f"graspaff.mln from {Path(graspaff.mln.__file__).parent}")
+    if args.only in (None, "samplers"):
+        bench_samplers(sampler_settings(args))
+    if args.only in (None, "meals"):
+        bench_meals()
+    if args.only not in (None, "learn", "exact"):
+        return
     if not (DATA / "data.txt").is_file():
         raise SystemExit(f"dataset not found at {DATA}")
     templates = MLN.from_file([DATA / "predicate.txt", DATA / "formula.txt"])
     worlds = read_databases(DATA / "data.txt", templates)
-    for method in ("bpll", "pll"):
+    for method in ("bpll", "pll") if args.only in (None, "learn") else ():
         seconds = best_of(functools.partial(learn, templates, worlds, method=method), 2)
         report(f"learn {method}, 703 worlds, 25,350 formulas", seconds, 10.0)
+    if args.only == "learn":
+        return
 
     learnt = MLN.from_file(DATA / "learnt_mln.mln")
     evidence = read_databases(DATA / "inference_data.txt", learnt)[0].without(ANSWERS)

@@ -38,6 +38,7 @@ NEAR_DETERMINISTIC = 4.0
 MERGE_LIMIT = 64
 """Most joint states (before removing those breaking hard formulas) of a joined block."""
 INIT_SWEEPS = 200
+"""Most annealed sweeps spent finding initial worlds that satisfy the hard formulas."""
 
 
 @dataclass(frozen=True)
@@ -126,6 +127,7 @@ class _Colour:
 
     atoms: IntArray  # [M, A] local atoms of the blocks (pad: scratch column)
     states: BoolArray  # [M, K, A]
+    state_values: FloatArray  # the same as 0.0 / 1.0
     invalid: BoolArray  # [M, K] padding states
     pattern: IntArray  # [P] the pair's formula
     lits: IntArray  # [P, C, L]
@@ -155,7 +157,6 @@ class _Sweeper:
         for b in sorted(range(blocks.size), key=lambda x: (-len(adj[x]), x)):
             taken = {int(colour[x]) for x in adj[b]}
             colour[b] = next(c for c in range(blocks.size + 1) if c not in taken)
-        k = blocks.states.shape[1]
         n_clauses = net.atoms.shape[1]
         if n_clauses > 62:
             raise MLNInferenceError(
@@ -168,6 +169,7 @@ class _Sweeper:
         self.colours: list[_Colour] = []
         for c in range(int(colour.max()) + 1 if blocks.size else 0):
             members = np.flatnonzero(colour == c)
+            k = int(blocks.nstates[members].max())  # states of this colour's largest block
             where = {int(b): i for i, b in enumerate(members)}
             pick = [(j, where[b]) for j, bs in enumerate(pat_blocks) for b in bs if b in where]
             p_idx = used[[j for j, _ in pick]] if pick else np.zeros(0, dtype=np.int64)
@@ -184,7 +186,8 @@ class _Sweeper:
             self.colours.append(
                 _Colour(
                     atoms=np.where(blocks.atoms[members] < 0, h + 2, blocks.atoms[members]),
-                    states=blocks.states[members],
+                    states=blocks.states[members, :k],
+                    state_values=blocks.states[members, :k].astype(float),
                     invalid=np.arange(k)[None, :] >= blocks.nstates[members][:, None],
                     pattern=p_idx,
                     lits=lits,
@@ -255,7 +258,7 @@ class _Sweeper:
             current = world[:, col.atoms]
             world[:, col.atoms] = np.where(stuck[..., None], current, new)
             world[:, self.h + 2] = False
-            cond = np.einsum("cmk,mka->cma", prob / cum[..., -1:], col.states)
+            cond = ((prob / cum[..., -1:])[:, :, None, :] @ col.state_values)[:, :, 0]
             atom_probs[:, col.atoms] = np.where(stuck[..., None], current, cond)
         return world, atom_probs[:, : self.h]
 

@@ -79,7 +79,7 @@ def run_sampler(
     return result, seconds, bool(caught)
 
 
-def bench_samplers(settings: dict[str, int]) -> None:
+def bench_samplers(settings: dict[str, int], methods: list[str]) -> None:
     n = settings["samples"] * settings["chains"]
     print(
         f"samplers: {settings['chains']} chains x {settings['samples']} samples"
@@ -97,7 +97,7 @@ def bench_samplers(settings: dict[str, int]) -> None:
             closed = case["mln"].split("/")[0] in CLOSED_WORLD
             model = compile_mln(mln, databases=[db])
             exact = model.query(db, queries, closed_world=closed)
-            for method in ("gibbs", "mcsat"):
+            for method in methods:
                 result, seconds, warned = run_sampler(
                     model, db, queries, method, closed, **settings
                 )
@@ -108,7 +108,7 @@ def bench_samplers(settings: dict[str, int]) -> None:
                     f"{name:<58} {method:<6} {seconds / n * 1e6:10.2f} {seconds:8.3f}"
                     f" {error:8.4f}{flag}"
                 )
-        print(f"worst error: gibbs {worst['gibbs']:.4f}, mcsat {worst['mcsat']:.4f}")
+        print("worst error:", ", ".join(f"{m} {worst[m]:.4f}" for m in methods))
     else:
         print(f"pracmln examples not found at {EXAMPLES}")
     if (DATA / "learnt_mln.mln").is_file():
@@ -117,7 +117,7 @@ def bench_samplers(settings: dict[str, int]) -> None:
         model = compile_mln(learnt, databases=[evidence])
         exact = model.query(evidence, ANSWERS)
         small = {"samples": 100, "chains": 20, "burn_in": 20}
-        for method in ("gibbs", "mcsat"):
+        for method in methods:
             seconds = best_of(
                 lambda m=method: run_sampler(model, evidence, ANSWERS, m, True, **small), 5
             )
@@ -150,10 +150,11 @@ def main() -> None:
     parser.add_argument("--samples", type=int)
     parser.add_argument("--chains", type=int)
     parser.add_argument("--burn-in", type=int)
+    parser.add_argument("--methods", default="gibbs,mcsat", help="samplers to run, comma-separated")
     args = parser.parse_args()
     print(f"graspaff.mln from {Path(graspaff.mln.__file__).parent}")
     if args.only in (None, "samplers"):
-        bench_samplers(sampler_settings(args))
+        bench_samplers(sampler_settings(args), args.methods.split(","))
     if args.only in (None, "meals"):
         bench_meals()
     if args.only not in (None, "learn", "exact"):

@@ -37,6 +37,10 @@ NEAR_DETERMINISTIC = 4.0
 """Formulas with ``|weight|`` at least this (or hard) join the blocks they touch."""
 MERGE_LIMIT = 64
 """Most joint states (before removing those breaking hard formulas) of a joined block."""
+TABLE_BITS = 12
+"""Blocks with Markov blankets of at most this many atoms get a Gibbs lookup table ..."""
+TABLE_LIMIT = 2**20
+"""... while a colour's tables have at most this many entries."""
 INIT_SWEEPS = 200
 """Most annealed sweeps spent finding initial worlds that satisfy the hard formulas."""
 
@@ -122,6 +126,16 @@ def sampling_blocks(net: ReducedNetwork, world: int = 0) -> SamplingBlocks:
 
 
 @dataclass(frozen=True)
+class _Table:
+    """A colour's Gibbs conditionals indexed by the blocks' Markov-blanket states."""
+
+    blanket: IntArray  # [M, B] blanket atoms of each block (pad: scratch column, always false)
+    powers: IntArray  # [B] 2**j
+    cdf: FloatArray  # [M, 2**B, K] cumulative conditional of the block's states
+    cond: FloatArray  # [M, 2**B, A] conditional probability of each of the block's atoms
+
+
+@dataclass(frozen=True)
 class _Colour:
     """Blocks updated together and their (formula, block) pairs."""
 
@@ -202,6 +216,82 @@ class _Sweeper:
                 )
             )
 
+    def energy(
+        self,
+        col: _Colour,
+        world: BoolArray,
+        weights: FloatArray | None,
+        need_true: BoolArray,
+        need_false: BoolArray | None,
+        penalty: float,
+    ) -> FloatArray:
+        """Log-potential ``[chains, M, K]`` of every state of the colour's blocks given the rest
+        of ``world`` (see :meth:`sweep`)."""
+        chains = world.shape[0]
+        outside_bits = ((world[:, col.lits] == col.signs) & col.outside).any(-1) @ col.bits
+        # truth [P, chains, K] of each pair's formula under each state of its block
+        truth = (outside_bits.T[:, :, None] | col.inside_bits[:, None, :]) == col.full[:, :, None]
+        n_pairs, n_members = len(col.pattern), len(col.atoms)
+        flat = truth.reshape(n_pairs, -1)
+        if weights is None:
+            energy = np.zeros((n_members, chains, truth.shape[2]))
+        else:
+            energy = ((col.incidence * weights[col.pattern]) @ flat).reshape(n_members, chains, -1)
+        nt = need_true[..., col.pattern].T.reshape(n_pairs, -1, 1)
+        if nt.any() or need_false is not None:
+            broken = ~truth & nt
+            if need_false is not None:
+                broken |= truth & need_false[..., col.pattern].T.reshape(n_pairs, -1, 1)
+            n_broken = (col.incidence @ broken.reshape(n_pairs, -1)).reshape(energy.shape)
+            if math.isinf(penalty):
+                energy = np.where(n_broken > 0, -np.inf, energy)
+            else:
+                energy = energy - penalty * n_broken
+        out = energy.transpose(1, 0, 2)  # [chains, M, K]
+        if col.padded:
+            out = np.where(col.invalid[None], -np.inf, out)
+        return out
+
+    def tables(self, weights: FloatArray, hard: BoolArray) -> list[_Table | None]:
+        """Per colour, the blocks' conditionals for every state of their Markov blankets (when
+        the blankets have at most :data:`TABLE_BITS` atoms and the tables
+        :data:`TABLE_LIMIT` entries), so that a Gibbs sweep is lookups."""
+        out: list[_Table | None] = []
+        h = self.h
+        for col in self.colours:
+            blankets = []
+            for m in range(len(col.atoms)):
+                pairs = col.incidence[m] > 0
+                lits = col.lits[pairs][col.outside[pairs]]
+                blankets.append(sorted({int(a) for a in lits.ravel() if a < h}))
+            bits = max((len(b) for b in blankets), default=0)
+            n_cfg = 2**bits
+            k = col.states.shape[1]
+            if bits > TABLE_BITS or len(col.atoms) * n_cfg * k > TABLE_LIMIT:
+                out.append(None)
+                continue
+            blanket = np.full((len(col.atoms), max(bits, 1)), h + 2, dtype=np.int64)
+            config = (np.arange(n_cfg)[:, None] >> np.arange(max(bits, 1))[None, :]) & 1 == 1
+            cdf = np.zeros((len(col.atoms), n_cfg, k))
+            cond = np.zeros((len(col.atoms), n_cfg, col.states.shape[2]))
+            for m, atoms in enumerate(blankets):
+                blanket[m, : len(atoms)] = atoms
+                world = np.zeros((n_cfg, h + 3), dtype=bool)
+                world[:, h + 1] = True
+                world[:, blanket[m]] = config
+                world[:, h + 2] = False
+                energy = self.energy(col, world, weights, hard, None, math.inf)[:, m]
+                top = energy.max(-1, keepdims=True)
+                prob = np.exp(energy - np.where(np.isneginf(top), 0.0, top))
+                total = prob.sum(-1, keepdims=True)
+                # blanket states no world satisfying the hard formulas has: never looked up
+                prob = np.where(total > 0, prob / np.where(total > 0, total, 1.0), 1.0 / k)
+                cdf[m] = np.cumsum(prob, axis=-1)
+                cond[m] = prob @ col.state_values[m]
+            powers = np.left_shift(1, np.arange(blanket.shape[1]))
+            out.append(_Table(blanket, powers, cdf, cond))
+        return out
+
     def sweep(
         self,
         world: BoolArray,
@@ -210,6 +300,7 @@ class _Sweeper:
         need_true: BoolArray,
         need_false: BoolArray | None,
         penalty: float = math.inf,
+        tables: list[_Table | None] | None = None,
     ) -> tuple[BoolArray, FloatArray]:
         """Draw every block from its conditional given the rest, in place in ``world``; also
         return each atom's conditional probability of being true ``[chains, h]`` at its update
@@ -217,44 +308,31 @@ class _Sweeper:
 
         The log-potential of a block state sums ``weights[u]`` of the formulas it makes true,
         minus ``penalty`` for each formula with ``need_true`` (``[U]`` or ``[chains, U]``) it
-        makes false and each with ``need_false`` it makes true.
+        makes false and each with ``need_false`` it makes true.  ``tables`` (from
+        :meth:`tables` with the same weights and hard formulas) replace that computation by
+        lookups where a colour has one.
         """
         chains = world.shape[0]
         atom_probs = np.zeros((chains, self.h + 3))
-        for col in self.colours:
-            outside_bits = ((world[:, col.lits] == col.signs) & col.outside).any(-1) @ col.bits
-            # truth [P, chains, K] of each pair's formula under each state of its block
-            truth = (outside_bits.T[:, :, None] | col.inside_bits[:, None, :]) == col.full[
-                :, :, None
-            ]
-            n_pairs, n_members = len(col.pattern), len(col.atoms)
-            flat = truth.reshape(n_pairs, -1)
-            if weights is None:
-                energy = np.zeros((n_members, chains, truth.shape[2]))
-            else:
-                energy = ((col.incidence * weights[col.pattern]) @ flat).reshape(
-                    n_members, chains, -1
-                )
-            nt = need_true[..., col.pattern].T.reshape(n_pairs, -1, 1)
-            if nt.any() or need_false is not None:
-                broken = ~truth & nt
-                if need_false is not None:
-                    broken |= truth & need_false[..., col.pattern].T.reshape(n_pairs, -1, 1)
-                n_broken = (col.incidence @ broken.reshape(n_pairs, -1)).reshape(energy.shape)
-                if math.isinf(penalty):
-                    energy = np.where(n_broken > 0, -np.inf, energy)
-                else:
-                    energy = energy - penalty * n_broken
-            energy = energy.transpose(1, 0, 2)  # [chains, M, K]
-            if col.padded:
-                energy = np.where(col.invalid[None], -np.inf, energy)
+        for c, col in enumerate(self.colours):
+            table = tables[c] if tables is not None else None
+            rows = np.arange(len(col.atoms))[None]
+            u = rng.random((chains, len(col.atoms), 1))
+            if table is not None:
+                idx = world[:, table.blanket] @ table.powers  # [chains, M]
+                cum = table.cdf[rows, idx]
+                draw = np.minimum((cum <= u).sum(-1), col.states.shape[1] - 1)
+                world[:, col.atoms] = col.states[rows, draw]
+                world[:, self.h + 2] = False
+                atom_probs[:, col.atoms] = table.cond[rows, idx]
+                continue
+            energy = self.energy(col, world, weights, need_true, need_false, penalty)
             top = energy.max(-1, keepdims=True)
             stuck = np.isneginf(top[..., 0])
             prob = np.exp(energy - np.where(stuck[..., None], 0.0, top))
             cum = np.cumsum(prob, axis=-1)
-            u = rng.random((chains, len(col.atoms), 1)) * cum[..., -1:]
-            draw = np.minimum((cum <= u).sum(-1), col.states.shape[1] - 1)
-            new = col.states[np.arange(len(col.atoms))[None], draw]
+            draw = np.minimum((cum <= u * cum[..., -1:]).sum(-1), col.states.shape[1] - 1)
+            new = col.states[rows, draw]
             current = world[:, col.atoms]
             world[:, col.atoms] = np.where(stuck[..., None], current, new)
             world[:, self.h + 2] = False
@@ -318,9 +396,10 @@ class GibbsKernel(_BlockKernel):
     def __init__(self, net: ReducedNetwork, world: int = 0) -> None:
         super().__init__(net, world)
         self.soft = np.where(self.hard, 0.0, self.weights)
+        self.tables = self.sweeper.tables(self.soft, self.hard)
 
     def step(self, state: BoolArray, rng: np.random.Generator) -> tuple[BoolArray, FloatArray]:
-        return self.sweeper.sweep(state.copy(), rng, self.soft, self.hard, None)
+        return self.sweeper.sweep(state.copy(), rng, self.soft, self.hard, None, tables=self.tables)
 
 
 class MCSATKernel(_BlockKernel):
@@ -350,6 +429,7 @@ class MCSATKernel(_BlockKernel):
         self.negative = w < 0
         self.sweeps = sweeps
         self.gibbs_sweeps = gibbs_sweeps
+        self.tables = self.sweeper.tables(self.soft, self.hard) if gibbs_sweeps else None
 
     def step(self, state: BoolArray, rng: np.random.Generator) -> tuple[BoolArray, FloatArray]:
         world = state.copy()
@@ -361,5 +441,7 @@ class MCSATKernel(_BlockKernel):
         for _ in range(self.sweeps):
             world, probs = self.sweeper.sweep(world, rng, None, need_true, need_false)
         for _ in range(self.gibbs_sweeps):
-            world, probs = self.sweeper.sweep(world, rng, self.soft, self.hard, None)
+            world, probs = self.sweeper.sweep(
+                world, rng, self.soft, self.hard, None, tables=self.tables
+            )
         return world, probs

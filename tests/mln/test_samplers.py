@@ -1,8 +1,9 @@
 """Gibbs and MC-SAT at their default settings against exact inference (seeded statistical tests).
 
-Tolerance 0.01: with the defaults (64 chains x 1,000 samples, Rao-Blackwellised single-atom
-marginals) the Monte-Carlo standard error of these marginals is below 0.003; warnings are errors
-in this suite, so a test also fails when the chains report poor mixing (split R-hat).
+Tolerance 0.01: with the defaults (128 chains x 1,000 samples, Rao-Blackwellised single-atom
+marginals) the Monte-Carlo standard error of these marginals is at most about 0.0035 (smokers'
+slowly mixing Smokes atoms, measured over seeds), so 0.01 is a 3-sigma bound.  Warnings are
+errors in this suite, so a test also fails when the chains report poor mixing (split R-hat).
 """
 
 from __future__ import annotations

@@ -30,7 +30,7 @@ __all__ = [
 
 DEFAULT_SAMPLES = 1000
 DEFAULT_BURN_IN = 100
-DEFAULT_CHAINS = 64
+DEFAULT_CHAINS = 128
 RHAT_LIMIT = 1.05
 """Queries whose split R-hat exceeds this are reported as not mixed."""
 

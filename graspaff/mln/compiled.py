@@ -265,7 +265,8 @@ class CompiledModel:
     ) -> tuple[dict[str, float], dict[str, object]]:
         """:meth:`query` by a sampler, with its diagnostics: ``{"method", "chains", "samples",
         "burn_in", "max_rhat", "rhat_limit", "mixed", "rhat": {query: split R-hat}}`` (R-hat
-        ``null`` where undefined); warns when the chains did not mix."""
+        ``None`` where undefined, ``"inf"`` where the chains are stuck in different states, so
+        the dict is valid JSON); warns when the chains did not mix."""
         qs = self.queries(queries)
         ev = self._check(evidence)
         result = self.sample(ev, qs, method, rng, seed, samples, burn_in, chains, closed_world)
@@ -277,10 +278,10 @@ class CompiledModel:
             "chains": chains,
             "samples": samples,
             "burn_in": burn_in,
-            "max_rhat": result.max_rhat,
+            "max_rhat": _json_number(result.max_rhat),
             "rhat_limit": RHAT_LIMIT,
             "mixed": result.mixed,
-            "rhat": {k: (None if np.isnan(v) else v) for k, v in rhat.items()},
+            "rhat": {k: _json_number(v) for k, v in rhat.items()},
         }
         return results, diagnostics
 
@@ -292,6 +293,13 @@ class CompiledModel:
         hard_ev = ~np.isnan(full) & ((full == 0) | (full == 1))
         keep = ~(qs.from_predicate & hard_ev[qs.atoms[:, 0]])
         return {name: float(p) for name, p, k in zip(qs.names, probs, keep, strict=True) if k}
+
+
+def _json_number(value: float) -> float | str | None:
+    """``value``, ``None`` for NaN, ``"inf"`` for infinity (JSON has neither)."""
+    if np.isnan(value):
+        return None
+    return "inf" if np.isinf(value) else float(value)
 
 
 def _generator(rng: np.random.Generator | None, seed: int | None) -> np.random.Generator:

@@ -138,8 +138,10 @@ def test_gibbs_warns_when_chains_disagree() -> None:
             Database(), ["p"], "gibbs", seed=0, samples=200, burn_in=20, chains=16
         )
     assert diagnostics["mixed"] is False
-    assert isinstance(diagnostics["max_rhat"], float) and diagnostics["max_rhat"] > 1.05
+    top = diagnostics["max_rhat"]
+    assert top == "inf" or (isinstance(top, float) and top > 1.05)
     assert set(results) == set(diagnostics["rhat"])  # type: ignore[call-overload]
+    json.dumps(diagnostics, allow_nan=False)
 
 
 def test_split_rhat() -> None:

@@ -14,6 +14,7 @@ from .compiled import CompiledModel, compile_mln, split_queries
 from .conf import PracmlnConf, read_conf
 from .database import Database, read_databases
 from .errors import MLNError
+from .infer.driver import DEFAULT_BURN_IN, DEFAULT_CHAINS, DEFAULT_SAMPLES
 from .learn import learn
 from .model import MLN
 
@@ -72,15 +73,21 @@ def _parser() -> argparse.ArgumentParser:
         "--method", default=None, choices=["exact", "gibbs", "mcsat"], help="default exact"
     )
     qp.add_argument("--seed", type=int, default=0)
-    qp.add_argument("--samples", type=at_least(1), default=None, help="default 1000")
-    qp.add_argument("--burn-in", type=at_least(0), default=100)
-    qp.add_argument("--chains", type=at_least(1), default=4)
+    qp.add_argument(
+        "--samples", type=at_least(1), default=None, help=f"per chain (default {DEFAULT_SAMPLES})"
+    )
+    qp.add_argument("--burn-in", type=at_least(0), default=DEFAULT_BURN_IN)
+    qp.add_argument("--chains", type=at_least(1), default=DEFAULT_CHAINS, help="run together")
     qp.add_argument(
         "--open-world",
         action="store_true",
         help="no closed-world assumption for non-query atoms (with --conf: as its cw, cw_preds)",
     )
-    qp.add_argument("--json", action="store_true", help='print {"results": {...}}')
+    qp.add_argument(
+        "--json",
+        action="store_true",
+        help='print {"results": {...}} (samplers add "diagnostics": split R-hat per query)',
+    )
     return parser
 
 
@@ -173,18 +180,21 @@ def _run(args: argparse.Namespace) -> int:
         closed_world = not args.open_world
     model = compile_mln(mln, databases=dbs, max_groundings=args.max_groundings)
     evidence = _close(model, dbs[0], cw_preds)
-    results = model.query(
-        evidence,
-        queries,
-        method=args.method or (conf.method if conf and conf.method else "exact"),
+    method = args.method or (conf.method if conf and conf.method else "exact")
+    settings = dict(
         seed=args.seed,
-        samples=args.samples or (conf.samples if conf and conf.samples else 1000),
+        samples=args.samples or (conf.samples if conf and conf.samples else DEFAULT_SAMPLES),
         burn_in=args.burn_in,
         chains=args.chains,
         closed_world=closed_world,
     )
+    output: dict[str, object] = {}
+    if method == "exact":
+        results = model.query(evidence, queries, **settings)
+    else:
+        results, output["diagnostics"] = model.sample_query(evidence, queries, method, **settings)
     if args.json:
-        print(json.dumps({"results": results}, indent=2))
+        print(json.dumps({"results": results, **output}, indent=2))
     else:
         width = max((len(k) for k in results), default=0)
         for name, p in results.items():

@@ -275,12 +275,12 @@ def judge(
             cmp[name] = {"affordance": None, "region": None, "detection": False, "d_h": MISSING}
             continue
         ga = kb.predict(labels)
-        chosen = (
+        picked = (
             stages.select(ga, outcome.regions.labels, affordance)
             if outcome.regions is not None
             else None
         )
-        sel2 = chosen if chosen is not None and not hasattr(chosen, "stage") else None
+        sel2 = picked if picked is not None and not hasattr(picked, "stage") else None
         a2 = predicted_affordance(sel2, ga)
         r2 = sel2.region if sel2 is not None else None
         cmp[name] = {

@@ -26,6 +26,7 @@ from pathlib import Path
 import graspaff.mln
 from graspaff.mln import MLN, compile_mln, learn, read_databases
 from graspaff.mln.compiled import CompiledModel
+from graspaff.mln.database import Database
 
 SHARED = Path(__file__).resolve().parents[1] / ".." / "shared" / "datasets"
 DATA = SHARED / "ardon2019"
@@ -68,13 +69,27 @@ def sampler_settings(args: argparse.Namespace) -> dict[str, int]:
 
 
 def run_sampler(
-    model: CompiledModel, db: object, queries: list[str], method: str, closed: bool, **settings: int
+    model: CompiledModel,
+    db: Database,
+    queries: list[str],
+    method: str,
+    closed: bool,
+    settings: dict[str, int],
 ) -> tuple[dict[str, float], float, bool]:
     """Results, wall time and whether the run warned (poor mixing)."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         start = time.perf_counter()
-        result = model.query(db, queries, method=method, seed=0, closed_world=closed, **settings)
+        result = model.query(
+            db,
+            queries,
+            method=method,
+            seed=0,
+            closed_world=closed,
+            samples=settings["samples"],
+            chains=settings["chains"],
+            burn_in=settings["burn_in"],
+        )
         seconds = time.perf_counter() - start
     return result, seconds, bool(caught)
 
@@ -98,9 +113,7 @@ def bench_samplers(settings: dict[str, int], methods: list[str]) -> None:
             model = compile_mln(mln, databases=[db])
             exact = model.query(db, queries, closed_world=closed)
             for method in methods:
-                result, seconds, warned = run_sampler(
-                    model, db, queries, method, closed, **settings
-                )
+                result, seconds, warned = run_sampler(model, db, queries, method, closed, settings)
                 error = max(abs(result[k] - exact[k]) for k in exact)
                 worst[method] = max(worst[method], error)
                 flag = "  (mixing warning)" if warned else ""
@@ -119,9 +132,9 @@ def bench_samplers(settings: dict[str, int], methods: list[str]) -> None:
         small = {"samples": 100, "chains": 20, "burn_in": 20}
         for method in methods:
             seconds = best_of(
-                lambda m=method: run_sampler(model, evidence, ANSWERS, m, True, **small), 5
+                functools.partial(run_sampler, model, evidence, ANSWERS, method, True, small), 5
             )
-            result, _, _ = run_sampler(model, evidence, ANSWERS, method, True, **small)
+            result, _, _ = run_sampler(model, evidence, ANSWERS, method, True, small)
             error = max(abs(result[k] - exact[k]) for k in exact)
             report(f"authors' query world, {method}, 20 x 100 samples", seconds, 0.2)
             print(f"{'':<48} error {error:.4f}")

@@ -9,7 +9,10 @@ Timing mode (default):
 
 * CNN inference per image (``perception=cnn``: crop + resize + forward), target ≤ 20 ms;
 * regions per object (``regions=patches``, with and without the simulator's mask), ≤ 200 ms;
-* grasp pose per region (``grasp_pose=dominant_plane``), ≤ 10 ms.
+* grasp pose per region: ``grasp_pose=antipodal`` (the default, on the ``regions=patches``
+  output without the mask, with the PR2's gripper; every region of the object from one fresh
+  stage, which builds the object's observed surface once, divided by the regions) ≤ 20 ms,
+  and ``grasp_pose=dominant_plane`` ≤ 10 ms.
 
 Frames are the simulator's head-camera frames (640x480, the scene's distractors) for a spread
 of catalogue classes; the render time is not counted.  Medians and 90th percentiles in ms.
@@ -98,24 +101,28 @@ def main() -> None:
     import torch
 
     torch.set_num_threads(args.threads)
+    from graspaff_perception.antipodal import Antipodal, AntipodalConfig
     from graspaff_perception.cnn import CnnConfig, CnnPerception
     from graspaff_perception.grasp_pose import DominantPlane, DominantPlaneConfig
     from graspaff_perception.patches import Patches, PatchesConfig
+    from graspaff_sapien.robots import pr2_spec
 
-    from graspaff.types import GripperPose, Regions
+    from graspaff.types import GraspScene, GripperPose, Regions
 
     frames = benchmark_frames()
     cnn = CnnPerception(CnnConfig(threads=args.threads))
     masked = Patches(PatchesConfig(use_sim_mask=True))
     unmasked = Patches(PatchesConfig(use_sim_mask=False))
     pose = DominantPlane(DominantPlaneConfig())
+    antipodal = Antipodal(AntipodalConfig())
+    gripper = pr2_spec().gripper_geometry(np.eye(4))
     res: dict[str, Any] = {
         "threads": args.threads,
         "repeats": args.repeats,
         "classes": list(CLASSES),
     }
-    cnn_ms, reg_ms, reg_nomask_ms, pose_ms = [], [], [], []
-    n_poses = n_pose_ok = 0
+    cnn_ms, reg_ms, reg_nomask_ms, pose_ms, anti_ms = [], [], [], [], []
+    n_poses = n_pose_ok = n_anti = n_anti_ok = 0
     for f in frames:
         cnn_ms += timed(partial(cnn, f), args.repeats)
         reg_ms += timed(partial(masked, f), max(3, args.repeats // 3))
@@ -126,9 +133,25 @@ def main() -> None:
                 pose_ms += timed(partial(pose, region, f), args.repeats)
                 n_poses += 1
                 n_pose_ok += isinstance(pose(region, f), GripperPose)
+        found = unmasked(f)
+        if isinstance(found, Regions):
+            scene = GraspScene(found, gripper)
+            patches = list(found.regions.values())
+
+            def every_region(
+                patches: list[Any] = patches, scene: GraspScene = scene, f: Any = f
+            ) -> None:
+                stage = Antipodal(AntipodalConfig())  # the object's surface is built once
+                for region in patches:
+                    stage(region, f, scene)
+
+            anti_ms += [t / len(patches) for t in timed(every_region, args.repeats)]
+            n_anti += len(patches)
+            n_anti_ok += sum(isinstance(antipodal(r, f, scene), list) for r in patches)
     res["cnn_per_image"] = against(cnn_ms, 20)
     res["regions_per_object_mask"] = against(reg_ms, 200)
     res["regions_per_object_no_mask"] = against(reg_nomask_ms, 200)
+    res["antipodal_per_region"] = {**against(anti_ms, 20), "poses": n_anti_ok, "regions": n_anti}
     res["grasp_pose_per_region"] = {
         **against(pose_ms, 10),
         "poses": n_pose_ok,

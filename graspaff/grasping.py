@@ -133,6 +133,77 @@ class _Chord:
     in_region: float  # fraction of the chord's end points in the target region
 
 
+@dataclass(frozen=True)
+class _Strip:
+    """The surface along one closing direction ``d`` through ``c``: each sample's offset along
+    ``d`` (``t``) and across it (``s``), height, label, and, with normals, ``normal . d`` and
+    whether it faces sideways (a face a pad can press on)."""
+
+    t: FloatArray
+    s: FloatArray
+    z: FloatArray
+    labels: np.ndarray
+    n_d: FloatArray | None
+    side: np.ndarray | None
+
+
+def _strip(
+    ctx: SurfaceContext, c: FloatArray, d: FloatArray, half_width: float, p: GraspPoseParams
+) -> _Strip:
+    """The samples within ``half_width`` of the line through ``c`` along ``d``."""
+    rel = ctx.points - c
+    perp = np.array([-d[1], d[0], 0.0])
+    s = rel @ perp
+    keep = np.abs(s) <= half_width
+    normals = ctx.normals[keep] if ctx.normals is not None else None
+    return _Strip(
+        t=rel[keep] @ d,
+        s=s[keep],
+        z=ctx.points[keep, 2],
+        labels=ctx.labels[keep],
+        n_d=normals @ d if normals is not None else None,
+        side=np.abs(normals[:, 2]) < p.contact_max_tilt if normals is not None else None,
+    )
+
+
+def _strip_chords(
+    st: _Strip,
+    region: int,
+    offsets: FloatArray,
+    z_lo: float,
+    z_hi: float,
+    p: GraspPoseParams,
+) -> list[_Chord | None]:
+    """What the pads meet on ``st`` with their centre at each of ``offsets`` across it, within
+    [z_lo, z_hi] (None where fewer than 4 samples lie under the pads)."""
+    band = np.flatnonzero((st.z >= z_lo) & (st.z <= z_hi))
+    t = st.t[band][:, None]
+    sel = np.abs(st.s[band][:, None] - offsets[None, :]) <= p.pad_half_width_m
+    count = sel.sum(axis=0)
+    lo = np.where(sel, t, np.inf).min(axis=0, initial=np.inf)
+    hi = np.where(sel, t, -np.inf).max(axis=0, initial=-np.inf)
+    at_lo = sel & (t <= lo + 0.0015)
+    at_hi = sel & (t >= hi - 0.0015)
+    ends = at_lo | at_hi
+    hits = (ends & (st.labels[band] == region)[:, None]).sum(axis=0)
+    in_region = hits / np.maximum(ends.sum(axis=0), 1)
+    if st.n_d is not None and st.side is not None:  # antipodal: pads press on faces across d
+        side = st.side[band][:, None]
+        lo_side, hi_side = at_lo & side, at_hi & side
+        n_lo, n_hi = lo_side.sum(axis=0), hi_side.sum(axis=0)
+        n_d = st.n_d[band]
+        cos_lo = -(n_d @ lo_side) / np.maximum(n_lo, 1)
+        cos_hi = (n_d @ hi_side) / np.maximum(n_hi, 1)
+        facing = (n_lo > 0) & (n_hi > 0) & (cos_lo >= p.antipodal_cos) & (cos_hi >= p.antipodal_cos)
+        in_region = np.where(facing, in_region, 0.0)
+    return [
+        _Chord(float(hi[k] - lo[k]), 0.5 * float(lo[k] + hi[k]), float(in_region[k]))
+        if count[k] >= 4
+        else None
+        for k in range(len(offsets))
+    ]
+
+
 def _chord(
     ctx: SurfaceContext,
     region: int,
@@ -142,29 +213,12 @@ def _chord(
     z_hi: float,
     p: GraspPoseParams,
 ) -> _Chord | None:
-    """What the pads meet closing along horizontal ``d`` through ``c`` within [z_lo, z_hi]."""
-    rel = ctx.points - c
-    perp = np.array([-d[1], d[0], 0.0])
-    z = ctx.points[:, 2]
-    sel = (np.abs(rel @ perp) <= p.pad_half_width_m) & (z >= z_lo) & (z <= z_hi)
-    if int(sel.sum()) < 4:
-        return None
-    t = rel[sel] @ d
-    lo, hi = float(t.min()), float(t.max())
-    labels = ctx.labels[sel]
-    at_lo, at_hi = t <= lo + 0.0015, t >= hi - 0.0015
-    if ctx.normals is not None:  # antipodal: the pads press on faces across the closing axis
-        normals = ctx.normals[sel]
-        n = normals @ d
-        # a pad presses on the faces that turn sideways (an edge's top face is not a contact)
-        side = np.abs(normals[:, 2]) < p.contact_max_tilt
-        lo_side, hi_side = at_lo & side, at_hi & side
-        if not lo_side.any() or not hi_side.any():
-            return _Chord(hi - lo, 0.5 * (lo + hi), 0.0)
-        if np.mean(-n[lo_side]) < p.antipodal_cos or np.mean(n[hi_side]) < p.antipodal_cos:
-            return _Chord(hi - lo, 0.5 * (lo + hi), 0.0)
-    ends = labels[at_lo | at_hi]
-    return _Chord(hi - lo, 0.5 * (lo + hi), float(np.mean(ends == region)))
+    """What the pads meet closing along horizontal ``d`` through ``c`` within [z_lo, z_hi]:
+    the chord's width and centre, and the share of its end points in ``region`` (0 when its
+    ends do not face the pads: a pad presses on faces that turn sideways, not on an edge's top
+    face)."""
+    strip = _strip(ctx, c, d, p.pad_half_width_m, p)
+    return _strip_chords(strip, region, np.zeros(1), z_lo, z_hi, p)[0]
 
 
 def _blocked(ctx: SurfaceContext, c: FloatArray, d: FloatArray, z_top: float) -> bool:
@@ -189,7 +243,7 @@ def _top_candidates(
     fits the gripper and ends in the target region, narrowest first."""
     zmax = float(pts[:, 2].max())
     found: list[tuple[float, float, GripperPose]] = []
-    offsets = sorted(np.arange(-p.offset_scan_m, p.offset_scan_m + 1e-9, 0.0025), key=abs)
+    offsets = np.array(sorted(np.arange(-p.offset_scan_m, p.offset_scan_m + 1e-9, 0.0025), key=abs))
     z_floor = support_z + p.finger_clearance_m  # the fingertips' lowest allowed point
     z_pref = min(float(c[2]), zmax - 0.01)
     # tool heights to try: the preferred depth first, then higher, then lower
@@ -201,17 +255,18 @@ def _top_candidates(
     for a in np.linspace(0.0, np.pi, p.directions, endpoint=False):
         d = np.array([np.cos(a), np.sin(a), 0.0])
         perp = np.array([-d[1], d[0], 0.0])
+        strip = _strip(ctx, c, d, p.offset_scan_m + p.pad_half_width_m + 1e-9, p)
         pick: tuple[_Chord, FloatArray, float] | None = None
         for z in z_scan[:12]:
-            for o in offsets:  # slide the pads along the patch until both land on the region
-                c_o = c + perp * o
-                ch = _chord(ctx, region, c_o, d, z - p.reach(0.0), z + p.pad_up_m, p)
+            # slide the pads along the patch until both land on the region
+            chords = _strip_chords(strip, region, offsets, z - p.reach(0.0), z + p.pad_up_m, p)
+            for o, ch in zip(offsets, chords, strict=True):
                 if (
                     ch is not None
                     and ch.width <= p.max_width_m
                     and ch.in_region >= p.min_contact_fraction
                 ):
-                    pick = (ch, c_o, max(float(z), z_floor + p.reach(ch.width)))
+                    pick = (ch, c + perp * o, max(float(z), z_floor + p.reach(ch.width)))
                     break
             if pick is not None:
                 break

@@ -37,7 +37,15 @@ from scipy.spatial import cKDTree
 
 from graspaff.grasping import GraspPoseParams, SurfaceContext, grasp_candidates
 from graspaff.registry import ConfigError
-from graspaff.types import CameraFrame, FloatArray, GraspScene, GripperPose, NoResult, Region
+from graspaff.types import (
+    CameraFrame,
+    FloatArray,
+    GraspScene,
+    GripperPose,
+    NoResult,
+    Region,
+    Regions,
+)
 from graspaff_perception.geometry import finite_points, percentile
 
 STAGE = "extractGraspPose"
@@ -91,6 +99,17 @@ class Antipodal:
                 f"{config.alternates})"
             )
         self.config = config
+        self._last: tuple[Regions, bytes, SurfaceContext] | None = None
+
+    def _surface(self, scene: GraspScene, camera: FloatArray) -> SurfaceContext:
+        """The observed surface of ``scene.regions`` seen from ``camera``, computed once for
+        the regions of the last call (the pipeline asks for several regions of one object)."""
+        key = camera.tobytes()
+        if self._last is not None and self._last[0] is scene.regions and self._last[1] == key:
+            return self._last[2]
+        surface = observed_surface(scene, camera, self.config)
+        self._last = (scene.regions, key, surface)
+        return surface
 
     def __call__(
         self, region: Region, frame: CameraFrame, scene: GraspScene
@@ -102,7 +121,7 @@ class Antipodal:
                 STAGE, "patch too small", f"{len(patch)} finite points, need {c.min_points}"
             )
         camera = np.asarray(frame.extrinsics, dtype=np.float64)[:3, 3]
-        surface = observed_surface(scene, camera, c)
+        surface = self._surface(scene, camera)
         support = scene.regions.support_z
         if support is None:
             support = float(surface.points[:, 2].min())

@@ -6,13 +6,15 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from matplotlib.figure import Figure
 
 from graspaff.files import atomic_path
 from graspaff.types import CameraFrame, GraspAffordance, Regions, Selection
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 #: Region colours used by every figure: 1 red, 2 green, 3 blue.
 REGION_COLOURS = {1: (0.90, 0.16, 0.16), 2: (0.16, 0.78, 0.24), 3: (0.16, 0.35, 0.94)}
@@ -44,6 +46,8 @@ def scene_figure(
     """Write the head image with ``regions`` overlaid and the ``top`` GA_r labels."""
     h, w = frame.rgb.shape[:2]
     legend = 0.1 + 0.32 * top  # inches of labels below the image
+    from matplotlib.figure import Figure
+
     fig = Figure(figsize=(w / 100, h / 100 + legend))
     ax = fig.subplots()
     ax.imshow(frame.rgb)
@@ -120,6 +124,8 @@ def fig5_weights(
         for i, _ in enumerate(affordances)
         if any(weights[c][i].max() >= min_weight for c in contexts)
     ]
+    from matplotlib.figure import Figure
+
     fig = Figure(
         figsize=(2.4 * max(len(contexts), 1) + 2.6, 0.32 * max(len(shown), 1) + 1.6),
         layout="constrained",
@@ -166,6 +172,8 @@ def table2_figure(results: Mapping[str, Mapping[str, Any]], path: Path) -> None:
         ("avg", "average % (detection, grasp)", PAPER_AVG, None),
         ("d_h", "d_h of the chosen region", None, "n"),
     )
+    from matplotlib.figure import Figure
+
     fig = Figure(figsize=(12, 7))
     axes = fig.subplots(2, 2).ravel()
     x = np.arange(len(contexts))

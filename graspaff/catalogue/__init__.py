@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from importlib import resources
@@ -197,15 +198,23 @@ class Catalogue(Mapping[str, ObjectClass]):
 
 
 def load_catalogue(path: str | Path | None = None) -> Catalogue:
-    """The catalogue from ``path`` (YAML), or graspaff's embedded one."""
+    """The catalogue from ``path`` (YAML), or graspaff's embedded one (read once a process:
+    a catalogue is read-only)."""
     if path is None:
-        text = resources.files("graspaff.catalogue").joinpath("objects.yaml").read_text()
-        source = "graspaff/catalogue/objects.yaml"
-    else:
-        source = str(path)
-        text = Path(path).read_text()
+        return _embedded_catalogue()
+    return parse_catalogue(Path(path).read_text(), str(path))
+
+
+@functools.cache
+def _embedded_catalogue() -> Catalogue:
+    text = resources.files("graspaff.catalogue").joinpath("objects.yaml").read_text()
+    return parse_catalogue(text, "graspaff/catalogue/objects.yaml")
+
+
+def parse_catalogue(text: str, source: str) -> Catalogue:
+    """A catalogue from its YAML ``text``; errors name ``source``."""
     try:
-        raw = yaml.safe_load(text)
+        raw = yaml.load(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
     except yaml.YAMLError as exc:
         raise CatalogueError(f"{source}: not valid YAML: {exc}") from None
     if not isinstance(raw, dict):

@@ -7,7 +7,6 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
-from sklearn.model_selection import GroupShuffleSplit
 
 from graspaff.catalogue import load_catalogue
 from graspaff.data.store import (
@@ -123,6 +122,8 @@ def split_by_signature(
     the test side.  The split is scikit-learn's ``GroupShuffleSplit(test_size=test_fraction,
     random_state=seed)`` over the signatures, so other tools can reproduce it exactly."""
     groups = ["|".join(w.signature()) for w in worlds]
+    from sklearn.model_selection import GroupShuffleSplit
+
     splitter = GroupShuffleSplit(n_splits=1, test_size=test_fraction, random_state=seed)
     train, test = next(splitter.split(np.zeros(len(worlds)), groups=groups))
     return sorted(int(i) for i in train), sorted(int(i) for i in test)

@@ -14,9 +14,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-from sklearn.tree import DecisionTreeClassifier
+
+if TYPE_CHECKING:
+    from sklearn.tree import DecisionTreeClassifier
 
 from graspaff.reasoners.common import (
     Encoder,
@@ -68,6 +71,8 @@ class DecisionTree:
         self._reg_prior: FloatArray = np.zeros(0)
 
     def _tree(self, seed: int) -> DecisionTreeClassifier:
+        from sklearn.tree import DecisionTreeClassifier
+
         c = self.config
         return DecisionTreeClassifier(
             criterion=c.criterion,

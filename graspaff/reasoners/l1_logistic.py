@@ -21,8 +21,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from sklearn.exceptions import ConvergenceWarning
-from sklearn.linear_model import LogisticRegression
 
 from graspaff.reasoners.common import (
     Encoder,
@@ -55,6 +53,9 @@ class BinaryModel:
             self.constant = (positives + 0.5) / (len(y) + 1.0)
             self.model = None
             return
+        from sklearn.exceptions import ConvergenceWarning
+        from sklearn.linear_model import LogisticRegression
+
         self.model = LogisticRegression(
             l1_ratio=1.0, solver="liblinear", C=c, max_iter=max_iter, random_state=seed
         )

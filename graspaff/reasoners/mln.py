@@ -75,8 +75,6 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import optimize
-from sklearn.model_selection import GroupKFold
 
 from graspaff.data import PREDICATES
 from graspaff.mln import MLN, CompiledModel, Database, Formula, compile_mln
@@ -343,6 +341,8 @@ class MLNReasoner:
 
         out = base.copy()
         if free.any():
+            from scipy import optimize
+
             with single_threaded_blas():
                 result = optimize.minimize(
                     fun,
@@ -373,6 +373,8 @@ class MLNReasoner:
             return (grid[0] if grid else float(c.prior_sigma)), {}
         assert self.model is not None
         scores: dict[float, list[float]] = {s: [] for s in grid}
+        from sklearn.model_selection import GroupKFold
+
         folds = GroupKFold(n_splits=min(c.cv_folds, n_groups))
         for train, test in folds.split(truth, groups=groups):
             counts = np.bincount(inverse[train], minlength=len(problem.multiplicity))

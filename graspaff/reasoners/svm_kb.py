@@ -36,8 +36,6 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from sklearn.exceptions import ConvergenceWarning
-from sklearn.svm import LinearSVC
 
 from graspaff.reasoners.common import Encoder, FloatArray, ReasonerError, affordances_of
 from graspaff.reasoners.mln import OBJECT, MLNConfig, MLNReasoner
@@ -98,6 +96,9 @@ class RankingSVM:
         )
         rng = np.random.default_rng(self.seed)
         sign = np.where(rng.random(len(diffs)) < 0.5, 1.0, -1.0)
+        from sklearn.exceptions import ConvergenceWarning
+        from sklearn.svm import LinearSVC
+
         svm = LinearSVC(
             C=self.c, fit_intercept=False, max_iter=self.max_iter, random_state=self.seed
         )

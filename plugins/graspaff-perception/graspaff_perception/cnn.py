@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -30,6 +29,7 @@ from torch import nn
 from graspaff.catalogue import VOCABULARY
 from graspaff.registry import ConfigError
 from graspaff.types import CameraFrame, Labels, NoResult
+from graspaff_perception.cnn_config import CnnConfig
 from graspaff_perception.frames import check_frame, mask_pixels
 from graspaff_perception.patches import PatchesConfig, segment_target
 
@@ -199,22 +199,6 @@ def to_tensor(images: npt.NDArray[np.uint8]) -> torch.Tensor:
 
 
 # -- the stage ------------------------------------------------------------------------------
-
-
-@dataclass
-class CnnConfig:
-    weights: str = ""  # state_dict file; empty: the shipped models/cnn.pt
-    width: int = 16
-    threads: int = 2  # torch intra-op threads at inference
-    use_sim_mask: bool = False  # crop around the target's pixels in the simulator's
-    # segmentation mask (an oracle setting: a real camera has no such mask)
-    mask_fallback: str = "cloud"  # without the mask (or no target in it): cloud (the target
-    # found in the point cloud) | centre (a centred box) | none (no result)
-    flip: bool = False  # average the scores over the crop and its mirror image
-    segmentation: dict[str, Any] = field(default_factory=dict)  # the cloud crop's
-    # segmentation: a regions=patches config (``${regions}`` in experiment=no_mask, so a
-    # tuned regions.* reaches the crop); its fields are checked; empty, or another regions
-    # implementation's config: the patches defaults
 
 
 def cloud_segmentation(values: dict[str, Any]) -> PatchesConfig:

@@ -2,15 +2,23 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 from graspaff.hookspecs import Register, hookimpl
+
+
+def _cnn(config: Any) -> Any:
+    from graspaff_perception.cnn import CnnPerception  # torch: only when the stage is built
+
+    return CnnPerception(config)
 
 
 @hookimpl
 def register_image_to_labels(register: Register) -> None:
-    from graspaff_perception.cnn import CnnConfig, CnnPerception
+    from graspaff_perception.cnn_config import CnnConfig
     from graspaff_perception.oracle import OracleConfig, OraclePerception
 
-    register("cnn", CnnPerception, CnnConfig)
+    register("cnn", _cnn, CnnConfig)
     register("oracle", OraclePerception, OracleConfig)
 
 

@@ -36,6 +36,7 @@ from graspaff.data import write_atomic
 from graspaff.figures import fig5_weights, table2_figure
 from graspaff.files import remove_stale_temporaries
 from graspaff.metrics import SHAPE_CONTEXT
+from graspaff.progress import ProgressLog
 from graspaff.registry import ConfigError, RunContext
 from graspaff.trials.aggregate import (
     PAPER_AVG,
@@ -177,10 +178,17 @@ class RobotTrialsTask:
                 disable=console is None,
             ) as progress:
                 bar = progress.add_task("trials", total=len(specs), completed=len(scan.done))
+                log = ProgressLog(
+                    "trials",
+                    len(specs),
+                    len(scan.done),
+                    enabled=console is None or not console.is_terminal,
+                )
 
                 def done(record: dict[str, Any]) -> None:
                     fresh[record["id"]] = record
                     progress.update(bar, advance=1, description=f"trials ({record['id']})")
+                    log.advance(note=str(record["id"]))
 
                 if jobs == 1:
                     for unit in units:

@@ -36,6 +36,7 @@ from rich.table import Table
 
 from graspaff.data import resolve_worlds, split_by_signature, write_atomic
 from graspaff.hookspecs import SemanticRelation
+from graspaff.progress import ProgressLog
 from graspaff.reasoners.common import labels_of, mean_affordance_auc
 from graspaff.registry import ConfigError, RunContext
 from graspaff.types import World
@@ -138,6 +139,12 @@ class ZeroShotTask:
         out = Path(ctx.output_dir)
         done = self._load_progress(out / PROGRESS_FILE, setting) if self.config.resume else {}
         records: list[dict[str, Any]] = []
+        log = ProgressLog(
+            f"zero_shot {reasoner_node.name}/{cfg.features.name}: seeds",
+            len(seeds),
+            sum(seed in done for seed in seeds),
+            every_s=0.0,
+        )
         for seed in seeds:
             if seed in done:
                 records.append(done[seed])
@@ -155,6 +162,7 @@ class ZeroShotTask:
                 out / PROGRESS_FILE,
                 json.dumps({"setting": setting, "done": [done[s] for s in sorted(done)]}, indent=1),
             )
+            log.advance(note=f"seed {seed}, AUC {record['auc']:.3f}")
         mean, std = summarise([r["auc"] for r in records])
         result = {
             "reasoner": str(reasoner_node.name),

@@ -207,6 +207,7 @@ def run_algorithm1(
     affordance: str | None = None,
     on_stage: Callable[[str], None] | None = None,
     tries: TriesConfig | None = None,
+    strict: bool = False,
 ) -> Outcome:
     """Algorithm 1 on ``env``; ``on_stage(name)`` is called as each stage starts.
 
@@ -218,7 +219,10 @@ def run_algorithm1(
     the region has no pose left (or none at all) and ``tries.next_region`` is set, the detected
     task's next region is tried, as ``selectGrasp`` ranks the regions left.
     ``Outcome.selection`` and ``Outcome.result`` are the last try's; every try is listed in
-    ``Outcome.tries``."""
+    ``Outcome.tries``.
+
+    An exception a stage raises becomes that stage's ``NoResult("internal error")``, so an
+    experiment records it and goes on; with ``strict`` (tests) it propagates."""
     tries = tries or TriesConfig()
     out = Outcome(oracle=stages.oracle())
 
@@ -226,7 +230,12 @@ def run_algorithm1(
         if on_stage is not None:
             on_stage(name)
         t0 = time.perf_counter()
-        value = call(*args)
+        try:
+            value = call(*args)
+        except Exception as exc:  # a stage's bug is its run's failure, unless strict
+            if strict or name == "observe":
+                raise
+            value = NoResult(name, "internal error", f"{type(exc).__name__}: {exc}")
         out.timings_s[name] = out.timings_s.get(name, 0.0) + time.perf_counter() - t0
         if isinstance(value, NoResult):
             out.failure = value

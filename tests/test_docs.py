@@ -135,9 +135,9 @@ def test_examples_work_as_a_pipeline(registries: Registries, tmp_path: Path) -> 
     )
     by_place = registries["reasoner"].build("pair_frequency")
     by_place.fit(embedded_worlds(300, 0, 0.1), ["location"], np.random.default_rng(0))
-    out = run_algorithm1(Env(1.0), stages, by_place)
+    out = run_algorithm1(Env(1.0), stages, by_place, strict=True)
     assert out.pose is not None and out.result is not None and out.result.reason == "not_executed"
-    narrow_out = run_algorithm1(Env(0.001), stages, by_place)
+    narrow_out = run_algorithm1(Env(0.001), stages, by_place, strict=True)
     assert narrow_out.result is None and narrow_out.failure is not None
     assert narrow_out.failure.reason == "too_wide"
 

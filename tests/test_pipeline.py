@@ -7,6 +7,7 @@ import json
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -25,6 +26,12 @@ from graspaff.types import (
     Region,
     Regions,
 )
+
+
+def run_strict(*args: Any, **kwargs: Any) -> Any:
+    """Algorithm 1 with stage exceptions raised (a test of the driver must see them)."""
+    return run_algorithm1(*args, strict=True, **kwargs)
+
 
 FRAME = CameraFrame(
     np.zeros((8, 8, 3), np.uint8),
@@ -81,7 +88,7 @@ def stages(**failing: NoResult) -> Stages:
 
 def test_every_stage_runs_in_order_and_is_timed() -> None:
     seen: list[str] = []
-    out = run_algorithm1(Env(), stages(), KB(), None, seen.append)
+    out = run_strict(Env(), stages(), KB(), None, seen.append)
     assert seen == [
         "observe",
         "imageToLabels",
@@ -100,7 +107,7 @@ def test_every_stage_runs_in_order_and_is_timed() -> None:
 
 
 def test_the_record_names_the_simulator_truth_the_stages_read() -> None:
-    assert run_algorithm1(Env(), stages(), KB()).as_dict()["oracle"] == []
+    assert run_strict(Env(), stages(), KB()).as_dict()["oracle"] == []
 
     class MaskedRegions:
         simulator_truth = ("segmentation",)
@@ -121,13 +128,13 @@ def test_the_record_names_the_simulator_truth_the_stages_read() -> None:
         grasp_pose=lambda region, frame, scene: GripperPose(np.zeros(3), np.eye(3)),
         send=lambda pose, env: ExecutionResult(True, "ok"),
     )
-    assert run_algorithm1(Env(), oracle, KB()).as_dict()["oracle"] == ["labels", "segmentation"]
+    assert run_strict(Env(), oracle, KB()).as_dict()["oracle"] == ["labels", "segmentation"]
 
 
 @pytest.mark.parametrize("stage", ["labels", "regions", "pose"])
 def test_a_failed_stage_stops_the_run_and_is_recorded(stage: str) -> None:
     failure = NoResult(stage, "nothing_found", "because")
-    out = run_algorithm1(Env(), stages(**{stage: failure}), KB())
+    out = run_strict(Env(), stages(**{stage: failure}), KB())
     assert not out.success and out.failure == failure and out.result is None
     assert out.as_dict()["result"] == {
         "success": False,
@@ -138,7 +145,7 @@ def test_a_failed_stage_stops_the_run_and_is_recorded(stage: str) -> None:
 
 
 def test_an_unknown_requested_affordance_is_a_failed_selection() -> None:
-    out = run_algorithm1(Env(), stages(), KB(), "to_fly")
+    out = run_strict(Env(), stages(), KB(), "to_fly")
     assert out.failure is not None and out.failure.reason == "unknown_affordance"
 
 
@@ -202,7 +209,7 @@ def retry_stages(send: Sender, poses: dict[int, list[GripperPose] | NoResult]) -
 def test_a_failed_try_sends_the_next_ranked_pose_after_looking_again() -> None:
     ranked = [_turned(1.0, 0.0), _turned(1.0, 5.0), _turned(1.0, 60.0)]
     send, env = Sender(failures=1), Env()
-    out = run_algorithm1(env, retry_stages(send, {2: ranked}), KB())
+    out = run_strict(env, retry_stages(send, {2: ranked}), KB())
     # the second pose is the first one again (5 degrees off): the third is sent
     assert [p.rotation[1, 1] for p in send.sent] == [
         ranked[0].rotation[1, 1],
@@ -218,17 +225,17 @@ def test_tries_stop_at_the_limit_and_at_a_final_failure() -> None:
 
     ranked = [_turned(1.0, a) for a in (0.0, 45.0, 90.0, 135.0)]
     send = Sender(failures=9)
-    out = run_algorithm1(Env(), retry_stages(send, {2: ranked}), KB(), tries=TriesConfig(max=2))
+    out = run_strict(Env(), retry_stages(send, {2: ranked}), KB(), tries=TriesConfig(max=2))
     assert len(send.sent) == 2 and not out.success
     unstable = Sender(failures=9, reason="unstable")
-    run_algorithm1(Env(), retry_stages(unstable, {2: ranked}), KB())
+    run_strict(Env(), retry_stages(unstable, {2: ranked}), KB())
     assert len(unstable.sent) == 1
 
 
 def test_a_region_without_a_pose_hands_over_to_the_tasks_next_region() -> None:
     send = Sender(failures=0)
     none = NoResult("extractGraspPose", "too_wide", "12 cm")
-    out = run_algorithm1(Env(), retry_stages(send, {2: none, 1: [_turned(0.0, 0.0)]}), KB())
+    out = run_strict(Env(), retry_stages(send, {2: none, 1: [_turned(0.0, 0.0)]}), KB())
     # to_pour is detected (0.7); its best region 2 has no grasp, so region 1 is held
     assert out.success and out.selection is not None
     assert (out.selection.affordance, out.selection.region) == ("to_pour", 1)
@@ -247,3 +254,20 @@ def test_without_next_region_the_pose_failure_is_the_outcome() -> None:
         tries=TriesConfig(next_region=False),
     )
     assert not out.success and out.failure == none and out.result is None
+
+
+def test_a_stage_that_raises_fails_its_run_unless_strict() -> None:
+    def broken(frame: CameraFrame) -> Regions:
+        raise ValueError("bad depth")
+
+    raising = Stages(
+        perception=lambda frame: Labels.certain({"shape": "cylinder"}),
+        regions=broken,
+        select=BestRegion(BestConfig()),
+        grasp_pose=lambda region, frame, scene: GripperPose(np.zeros(3), np.eye(3)),
+        send=lambda pose, env: ExecutionResult(True, "ok"),
+    )
+    out = run_algorithm1(Env(), raising, KB())
+    assert out.failure == NoResult("regionsFromCloud", "internal error", "ValueError: bad depth")
+    with pytest.raises(ValueError, match="bad depth"):
+        run_algorithm1(Env(), raising, KB(), strict=True)

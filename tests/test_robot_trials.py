@@ -483,3 +483,39 @@ def test_shards_run_through_the_submitit_local_launcher(tmp_path: Path) -> None:
     assert {len(json.loads(p.read_text())["trials"]) for p in shards} == {1}
     combined = json.loads((sweep / "combined_robot_trials.json").read_text())
     assert combined["rows"]["l1_logistic/all_location"]["n_trials"] == 2
+
+
+def test_failures_are_put_down_to_a_cause_and_retries_are_counted() -> None:
+    from graspaff.trials.aggregate import failure_causes, recovered
+
+    def rec(failure: dict[str, str] | None, tries: list[tuple[int, str]], chosen: int) -> dict:
+        return {
+            "failure": failure,
+            "grasp": failure is None,
+            "chosen_region": chosen,
+            "selected": {"region": tries[-1][0]},
+            "tries": [{"region": r, "stage": "sendToRobot", "reason": why} for r, why in tries],
+        }
+
+    records = [
+        rec(None, [(1, "ok")], 1),
+        rec(None, [(2, "missed"), (2, "ok")], 2),
+        rec(None, [(3, "unreachable"), (1, "ok")], 3),
+        rec({"stage": "sendToRobot", "reason": "wrong_region"}, [(1, "wrong_region")], 1),
+        rec({"stage": "sendToRobot", "reason": "slipped"}, [(1, "slipped"), (1, "slipped")], 1),
+        rec({"stage": "extractGraspPose", "reason": "too_wide"}, [(1, "x")], 1),
+        rec({"stage": "imageToLabels", "reason": "bad image"}, [(1, "x")], 1),
+    ]
+    assert failure_causes(records) == {
+        "perception": 1,
+        "region": 1,
+        "pose": 1,
+        "execution": 1,
+        "other": 0,
+    }
+    assert recovered(records) == {
+        "retried": 2,
+        "retried_held": 1,
+        "next_region": 1,
+        "next_region_held": 1,
+    }

@@ -106,6 +106,8 @@ def summary_doc(
         "overall": table["overall"],
         "per_class": table["per_class"],
         "failures": table["failures"],
+        "causes": table["causes"],
+        "recovered": table["recovered"],
         "compare": compare,
         "paper": {"detection": dict(PAPER_DETECTION), "avg": dict(PAPER_AVG)},
         "shape_context_of": dict(SHAPE_CONTEXT),
@@ -222,6 +224,8 @@ class RobotTrialsTask:
                 console.print(cmp)
             if doc["failures"]:
                 console.print("failures: " + json.dumps(doc["failures"]))
+                console.print("by cause: " + json.dumps(doc["causes"]))
+            console.print("recovered by retries: " + json.dumps(doc["recovered"]))
             console.print(
                 f"{len(records)} trials in {extra['wall_s']:.0f} s; written to {ctx.output_dir}"
             )

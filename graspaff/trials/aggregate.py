@@ -102,7 +102,8 @@ def summarise(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
 
 def aggregate(records: Iterable[Mapping[str, Any]]) -> dict[str, Any]:
     """``{"per_shape": {context: summary}, "overall": summary, "per_class": {...},
-    "failures": {stage: {reason: count}}}``; contexts with no trial are left out."""
+    "failures": {stage: {reason: count}}, "causes": {cause: count}, "recovered": {...}}``
+    (:func:`failure_causes`, :func:`recovered`); contexts with no trial are left out."""
     records = list(records)
     per_shape = {}
     for ctx in SHAPE_CONTEXTS:
@@ -124,7 +125,56 @@ def aggregate(records: Iterable[Mapping[str, Any]]) -> dict[str, Any]:
         "overall": summarise(records),
         "per_class": per_class,
         "failures": failures,
+        "causes": failure_causes(records),
+        "recovered": recovered(records),
     }
+
+
+#: the part of the pipeline a failure is put down to, by stage (and, for a grasp that held the
+#: wrong region or a region too far from the true one, by reason)
+CAUSE_OF_STAGE = {
+    "imageToLabels": "perception",
+    "regionsFromCloud": "region",
+    "semanticRelation": "region",
+    "selectGrasp": "region",
+    "extractGraspPose": "pose",
+    "sendToRobot": "execution",
+}
+REGION_REASONS = ("wrong_region", "region_off")
+
+
+def failure_causes(records: Iterable[Mapping[str, Any]]) -> dict[str, int]:
+    """Failed trials by cause: ``perception``, ``region`` (no region, or the grasp held another
+    region or one too far from the true one), ``pose`` (no grasp pose) and ``execution``
+    (unreachable, collision, missed, slipped, ...)."""
+    out = {"perception": 0, "region": 0, "pose": 0, "execution": 0, "other": 0}
+    for r in records:
+        f = r.get("failure")
+        if not f:
+            continue
+        reason = str(f.get("reason", ""))
+        cause = "region" if reason in REGION_REASONS else CAUSE_OF_STAGE.get(str(f.get("stage")))
+        out[cause or "other"] += 1
+    return out
+
+
+def recovered(records: Iterable[Mapping[str, Any]]) -> dict[str, int]:
+    """How the pipeline's retries served: trials that executed more than one grasp, trials
+    whose last try was on another region than ``selectGrasp``'s first, and those of each that
+    held."""
+    out = {"retried": 0, "retried_held": 0, "next_region": 0, "next_region_held": 0}
+    for r in records:
+        executed = [t for t in r.get("tries", []) if t.get("stage") == "sendToRobot"]
+        moved = [t for t in executed if t.get("reason") != "unreachable"]
+        selected = r.get("selected") or {}
+        other = r.get("chosen_region") is not None and selected.get("region") != r["chosen_region"]
+        if len(moved) > 1:
+            out["retried"] += 1
+            out["retried_held"] += bool(r.get("grasp"))
+        if other:
+            out["next_region"] += 1
+            out["next_region_held"] += bool(r.get("grasp"))
+    return out
 
 
 def compare_summary(records: Sequence[Mapping[str, Any]], name: str) -> dict[str, Any]:

@@ -260,10 +260,7 @@ class CnnPerception:
             self.error = f"unusable CNN weights {path}: {type(exc).__name__}: {exc}"
 
     def __call__(self, frame: CameraFrame) -> Labels | NoResult:
-        try:
-            return self._labels(frame)
-        except Exception as exc:  # never let an exception escape the stage
-            return NoResult(STAGE, "internal error", f"{type(exc).__name__}: {exc}")
+        return self._labels(frame)
 
     def _labels(self, frame: CameraFrame) -> Labels | NoResult:
         bad = check_frame(frame, STAGE, need_depth=False)

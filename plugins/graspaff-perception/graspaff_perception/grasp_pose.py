@@ -112,10 +112,7 @@ class DominantPlane:
     def __call__(
         self, region: Region, frame: CameraFrame, scene: GraspScene | None = None
     ) -> GripperPose | NoResult:
-        try:
-            return self._pose(region, frame, scene)
-        except Exception as exc:  # never let an exception escape the stage
-            return NoResult(STAGE, "internal error", f"{type(exc).__name__}: {exc}")
+        return self._pose(region, frame, scene)
 
     # -- inputs ------------------------------------------------------------------------------
     def _fit(self, points: FloatArray) -> Plane | NoResult:

@@ -62,10 +62,7 @@ class OracleRegions:
         self.config = config
 
     def __call__(self, frame: CameraFrame) -> Regions | NoResult:
-        try:
-            return self._regions(frame)
-        except Exception as exc:  # never let an exception escape the stage
-            return NoResult(REGIONS_STAGE, "internal error", f"{type(exc).__name__}: {exc}")
+        return self._regions(frame)
 
     def _regions(self, frame: CameraFrame) -> Regions | NoResult:
         bad = check_frame(frame, REGIONS_STAGE)

@@ -1110,10 +1110,7 @@ class Patches:
         return model
 
     def __call__(self, frame: CameraFrame) -> Regions | NoResult:
-        try:
-            return self.run(frame)[0]
-        except Exception as exc:  # never let an exception escape the stage
-            return NoResult(STAGE, "internal error", f"{type(exc).__name__}: {exc}")
+        return self.run(frame)[0]
 
     def run(self, frame: CameraFrame) -> tuple[Regions | NoResult, dict[str, Any]]:
         """The regions, and the intermediate results (object points, pixels, patches)."""

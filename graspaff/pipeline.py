@@ -181,6 +181,9 @@ class Outcome:
         }
 
 
+#: calls whose exceptions propagate (the world itself failed: the caller records that)
+UNGUARDED = ("observe", "sendToRobot")
+
 #: execution failures after which no other grasp is tried
 FINAL_REASONS = ("unstable", "invalid_pose")
 
@@ -221,8 +224,9 @@ def run_algorithm1(
     ``Outcome.selection`` and ``Outcome.result`` are the last try's; every try is listed in
     ``Outcome.tries``.
 
-    An exception a stage raises becomes that stage's ``NoResult("internal error")``, so an
-    experiment records it and goes on; with ``strict`` (tests) it propagates."""
+    An exception a perception, reasoning or pose stage raises becomes that stage's
+    ``NoResult("internal error")``, so an experiment records it and goes on; with ``strict``
+    (tests) it propagates, as do the environment's and ``sendToRobot``'s always."""
     tries = tries or TriesConfig()
     out = Outcome(oracle=stages.oracle())
 
@@ -233,7 +237,7 @@ def run_algorithm1(
         try:
             value = call(*args)
         except Exception as exc:  # a stage's bug is its run's failure, unless strict
-            if strict or name == "observe":
+            if strict or name in UNGUARDED:
                 raise
             value = NoResult(name, "internal error", f"{type(exc).__name__}: {exc}")
         out.timings_s[name] = out.timings_s.get(name, 0.0) + time.perf_counter() - t0

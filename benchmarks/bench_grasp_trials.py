@@ -1,7 +1,7 @@
 """Grasp trials: the 16 robot-test classes x 3 scenes x 5 seeds, ground-truth region and pose.
 
     .venv/bin/python benchmarks/bench_grasp_trials.py [--seeds 5]
-        [--scenes kitchen,dining_room,office] [--classes mug,cup] [--all-regions]
+        [--scenes kitchen,dining_room,office] [--classes mug,cup] [--all-regions] [--markdown]
 
 For every episode the grasp region is each of the class's graspable regions in turn when
 ``--all-regions`` is given, else its first graspable region.  The grasp comes from the
@@ -9,7 +9,9 @@ ground-truth patch and the object's labelled surface, with up to ``--attempts`` 
 alternative candidates (``graspaff_sapien.trials.grasp_region``).  Success is strict: the object
 lifted by at least 60 % of the 12 cm lift and still held after the hold period, by pads
 touching the target region.  Prints success per class, per shape, per shape x scene, the
-attempts used, wall time per episode and physics steps per second (physics only, no rendering).
+attempts used, wall time per episode and physics steps per second (physics only, no rendering);
+``--markdown`` prints these summaries as the markdown tables of ``docs/benchmarks.md`` instead,
+with the date and machine.
 """
 
 from __future__ import annotations
@@ -24,6 +26,11 @@ from graspaff_sapien.send import SapienSend, SapienSendConfig
 from graspaff_sapien.trials import grasp_region
 
 from graspaff.catalogue import load_catalogue
+from graspaff.markdown import markdown_table, measured_on
+
+
+def share(v: list[bool]) -> str:
+    return f"{np.mean(v) * 100:.1f} % ({sum(v)}/{len(v)})"
 
 
 def main() -> None:
@@ -33,6 +40,7 @@ def main() -> None:
     ap.add_argument("--classes", default="")
     ap.add_argument("--all-regions", action="store_true")
     ap.add_argument("--attempts", type=int, default=3)
+    ap.add_argument("--markdown", action="store_true", help="print the summary as markdown")
     args = ap.parse_args()
     cat = load_catalogue()
     classes = [
@@ -77,6 +85,31 @@ def main() -> None:
                             f"r{region} s{seed}: {reason} tries={what} "
                             f"{r.extra.get('detail', '')}"
                         )
+    allv = [x for v in per_class.values() for x in v]
+    if args.markdown:
+        print(f"\n{measured_on()}; {len(allv)} episodes, seeds 0-{args.seeds - 1}\n")
+        rows = [
+            ("strict success (lifted, held, by the target region)", share(allv), "≥ 95 %"),
+            (
+                "wall time per episode, mean (max)",
+                f"{np.mean(walls):.2f} s ({np.max(walls):.2f} s)",
+                "≤ 5 s",
+            ),
+            ("physics steps per second during grasps", f"{steps / max(sim_walls, 1e-9):.0f}", ""),
+            ("attempts used (episodes)", str(dict(sorted(n_attempts.items()))), ""),
+        ]
+        print(markdown_table(("figure", "measured", "target"), rows))
+        print(
+            "\n"
+            + markdown_table(("class", "success"), [(k, share(v)) for k, v in per_class.items()])
+        )
+        print(
+            "\n"
+            + markdown_table(
+                ("scene", "success"), [(k, share(v)) for k, v in sorted(per_scene.items())]
+            )
+        )
+        return
     print("\nsuccess per class:")
     for name, v in per_class.items():
         print(f"  {name:12s} {np.mean(v) * 100:5.1f}%  ({sum(v)}/{len(v)})")
@@ -89,7 +122,6 @@ def main() -> None:
         for name, v in sorted(table.items()):
             print(f"  {name:24s} {np.mean(v) * 100:5.1f}%  ({sum(v)}/{len(v)})")
     print(f"attempts used: {dict(sorted(n_attempts.items()))}")
-    allv = [x for v in per_class.values() for x in v]
     print(f"overall {np.mean(allv) * 100:.1f}% of {len(allv)} episodes; reasons {dict(reasons)}")
     print(
         f"wall per episode: mean {np.mean(walls):.2f} s, max {np.max(walls):.2f} s; "

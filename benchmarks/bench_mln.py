@@ -2,6 +2,7 @@
 script; prints figures).
 
     python benchmarks/bench_mln.py [--only learn|exact|samplers|meals] [--samples N --chains N ...]
+        [--markdown]
 
 Figures: learning on all 703 worlds with the authors' predicate.txt + formula.txt (BPLL and PLL),
 one exact query on inference_data.txt with its answers dropped, 1,000 queries in one batch; the
@@ -9,7 +10,8 @@ samplers (time per sample = wall time / (samples x chains), worst error against 
 pracmln example query with exact references and on the authors' query world (2,000 samples); and
 parsing + grounding pracmln's ``meals`` example.  ``--samples/--chains/--burn-in`` set the sampler
 runs (default: the engine's defaults); the script uses only ``model.query``, so it also runs against
-older commits (``PYTHONPATH=<other worktree>``) for side-by-side figures.
+older commits (``PYTHONPATH=<other worktree>``) for side-by-side figures.  ``--markdown`` prints
+the figures as the markdown tables of ``docs/benchmarks.md`` instead, with the date and machine.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import json
 import time
 import warnings
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import graspaff.mln
@@ -51,11 +54,55 @@ def best_of(fn: Callable[[], object], repeat: int) -> float:
     return min(times)
 
 
-def report(name: str, seconds: float, target: float) -> None:
-    print(
-        f"{name:<48} {seconds * 1e3:10.1f} ms   target {target * 1e3:8.0f} ms"
-        f"   ratio {seconds / target:5.2f}"
-    )
+@dataclass
+class Figures:
+    """A run's figures: printed as they come, or (``markdown``) as tables at the end."""
+
+    markdown: bool
+    timed: list[tuple[str, str, str, str]] = field(default_factory=list)
+    samplers: list[tuple[str, str, str, str, str]] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+    def say(self, text: str) -> None:
+        if not self.markdown:
+            print(text)
+
+    def report(self, name: str, seconds: float, target: float) -> None:
+        self.say(
+            f"{name:<48} {seconds * 1e3:10.1f} ms   target {target * 1e3:8.0f} ms"
+            f"   ratio {seconds / target:5.2f}"
+        )
+        measured = f"{seconds:.2f} s" if seconds >= 1 else f"{seconds * 1e3:.1f} ms"
+        wanted = f"{target:g} s" if target >= 1 else f"{target * 1e3:g} ms"
+        self.timed.append((name, measured, wanted, f"{seconds / target:.2f}"))
+
+    def sampler(
+        self, name: str, method: str, per_sample_s: float, wall_s: float, error: float, warned: bool
+    ) -> None:
+        flag = "  (mixing warning)" if warned else ""
+        self.say(
+            f"{name:<58} {method:<6} {per_sample_s * 1e6:10.2f} {wall_s:8.3f} {error:8.4f}{flag}"
+        )
+        self.samplers.append(
+            (name, method, f"{per_sample_s * 1e6:.2f}", f"{wall_s:.3f}", f"{error:.4f}" + flag)
+        )
+
+    def note(self, text: str) -> None:
+        self.say(f"note: {text}")
+        self.notes.append(text)
+
+    def print_markdown(self) -> None:
+        # imported here so that the plain figures also run against older commits
+        from graspaff.markdown import markdown_table, measured_on
+
+        print(measured_on())
+        if self.samplers:
+            header = ("example / evidence", "method", "µs per sample", "wall s", "error vs exact")
+            print("\n" + markdown_table(header, self.samplers))
+        if self.timed:
+            print("\n" + markdown_table(("figure", "measured", "target", "ratio"), self.timed))
+        for text in self.notes:
+            print(f"\n{text}.")
 
 
 def sampler_settings(args: argparse.Namespace) -> dict[str, int]:
@@ -94,15 +141,15 @@ def run_sampler(
     return result, seconds, bool(caught)
 
 
-def bench_samplers(settings: dict[str, int], methods: list[str]) -> None:
+def bench_samplers(figures: Figures, settings: dict[str, int], methods: list[str]) -> None:
     n = settings["samples"] * settings["chains"]
-    print(
+    figures.say(
         f"samplers: {settings['chains']} chains x {settings['samples']} samples"
         f" (+{settings['burn_in']} burn-in), seed 0; per-sample time = wall / {n:,}"
     )
     if (EXAMPLES / "reference_marginals.json").is_file():
         cases = json.loads((EXAMPLES / "reference_marginals.json").read_text())
-        print(f"{'example':<58} {'method':<6} {'us/sample':>10} {'wall s':>8} {'error':>8}")
+        figures.say(f"{'example':<58} {'method':<6} {'us/sample':>10} {'wall s':>8} {'error':>8}")
         worst = {"gibbs": 0.0, "mcsat": 0.0}
         for case in cases:
             name = f"{Path(case['mln']).stem} / {Path(case['dbs'][0]).stem}"
@@ -116,14 +163,10 @@ def bench_samplers(settings: dict[str, int], methods: list[str]) -> None:
                 result, seconds, warned = run_sampler(model, db, queries, method, closed, settings)
                 error = max(abs(result[k] - exact[k]) for k in exact)
                 worst[method] = max(worst[method], error)
-                flag = "  (mixing warning)" if warned else ""
-                print(
-                    f"{name:<58} {method:<6} {seconds / n * 1e6:10.2f} {seconds:8.3f}"
-                    f" {error:8.4f}{flag}"
-                )
-        print("worst error:", ", ".join(f"{m} {worst[m]:.4f}" for m in methods))
+                figures.sampler(name, method, seconds / n, seconds, error, warned)
+        figures.say("worst error: " + ", ".join(f"{m} {worst[m]:.4f}" for m in methods))
     else:
-        print(f"pracmln examples not found at {EXAMPLES}")
+        figures.note(f"pracmln examples not found at {EXAMPLES}")
     if (DATA / "learnt_mln.mln").is_file():
         learnt = MLN.from_file(DATA / "learnt_mln.mln")
         evidence = read_databases(DATA / "inference_data.txt", learnt)[0].without(ANSWERS)
@@ -136,16 +179,19 @@ def bench_samplers(settings: dict[str, int], methods: list[str]) -> None:
             )
             result, _, _ = run_sampler(model, evidence, ANSWERS, method, True, small)
             error = max(abs(result[k] - exact[k]) for k in exact)
-            report(f"authors' query world, {method}, 20 x 100 samples", seconds, 0.2)
-            print(f"{'':<48} error {error:.4f}")
+            figures.report(
+                f"authors' query world, {method}, 20 x 100 samples (error {error:.4f})",
+                seconds,
+                0.2,
+            )
     for note in PRACMLN_NOTES:
-        print("note:", note)
+        figures.note(note)
 
 
-def bench_meals() -> None:
+def bench_meals(figures: Figures) -> None:
     path = EXAMPLES / "meals"
     if not path.is_dir():
-        print(f"meals example not found at {path}")
+        figures.note(f"meals example not found at {path}")
         return
     start = time.perf_counter()
     mln = MLN.from_file(path / "mlns" / "meals_any_for.mln", grammar="standard")
@@ -153,8 +199,8 @@ def bench_meals() -> None:
     db = read_databases(path / "dbs" / "query1.db", mln)[0]
     compile_mln(mln, databases=[db])
     done = time.perf_counter()
-    report("meals: parse meals_any_for.mln (2.4 MB)", parsed - start, 5.0)
-    report("meals: parse + ground (query1.db)", done - start, 5.0)
+    figures.report("meals: parse meals_any_for.mln (2.4 MB)", parsed - start, 5.0)
+    figures.report("meals: parse + ground (query1.db)", done - start, 5.0)
 
 
 def main() -> None:
@@ -164,12 +210,20 @@ def main() -> None:
     parser.add_argument("--chains", type=int)
     parser.add_argument("--burn-in", type=int)
     parser.add_argument("--methods", default="gibbs,mcsat", help="samplers to run, comma-separated")
+    parser.add_argument("--markdown", action="store_true", help="print markdown tables at the end")
     args = parser.parse_args()
-    print(f"graspaff.mln from {Path(graspaff.mln.__file__).parent}")
+    figures = Figures(markdown=args.markdown)
+    figures.say(f"graspaff.mln from {Path(graspaff.mln.__file__).parent}")
+    bench_all(figures, args)
+    if args.markdown:
+        figures.print_markdown()
+
+
+def bench_all(figures: Figures, args: argparse.Namespace) -> None:
     if args.only in (None, "samplers"):
-        bench_samplers(sampler_settings(args), args.methods.split(","))
+        bench_samplers(figures, sampler_settings(args), args.methods.split(","))
     if args.only in (None, "meals"):
-        bench_meals()
+        bench_meals(figures)
     if args.only not in (None, "learn", "exact"):
         return
     if not (DATA / "data.txt").is_file():
@@ -178,7 +232,7 @@ def main() -> None:
     worlds = read_databases(DATA / "data.txt", templates)
     for method in ("bpll", "pll") if args.only in (None, "learn") else ():
         seconds = best_of(functools.partial(learn, templates, worlds, method=method), 2)
-        report(f"learn {method}, 703 worlds, 25,350 formulas", seconds, 10.0)
+        figures.report(f"learn {method}, 703 worlds, 25,350 formulas", seconds, 10.0)
     if args.only == "learn":
         return
 
@@ -186,17 +240,17 @@ def main() -> None:
     evidence = read_databases(DATA / "inference_data.txt", learnt)[0].without(ANSWERS)
     model = compile_mln(learnt, databases=worlds)
     single = best_of(lambda: model.query(evidence, ANSWERS), 20)
-    report("one exact query (learnt_mln, 19 hidden atoms)", single, 0.010)
+    figures.report("one exact query (learnt_mln, 19 hidden atoms)", single, 0.010)
 
     batch = [db.without(ANSWERS) for db in worlds]
     batch = (batch * 2)[:1000]
     matrix = model.evidence(batch)
     seconds = best_of(lambda: model.query_batch(matrix, ANSWERS), 3)
-    report("1,000 exact queries (batch)", seconds, 1.0)
+    figures.report("1,000 exact queries (batch)", seconds, 1.0)
     seconds = best_of(
         lambda: model.query_batch(matrix, "hasAffordance(x,?a) ^ graspRegion(x,?g)"), 3
     )
-    report("1,000 conjunctive queries (78 groundings each)", seconds, 1.0)
+    figures.report("1,000 conjunctive queries (78 groundings each)", seconds, 1.0)
 
 
 if __name__ == "__main__":

@@ -1,6 +1,7 @@
 """Benchmarks of graspaff-perception's stages on this machine's CPU.
 
     .venv/bin/python benchmarks/bench_perception.py [--repeats 20] [--threads 2] [--json out.json]
+        [--markdown]
     .venv/bin/python benchmarks/bench_perception.py --grasp [--seeds 2] [--first-seed 0]
         [--regions truth|patches]
         [--scenes kitchen,dining_room,office] [--classes mug,cup] [--all-regions] [--json out.json]
@@ -24,6 +25,9 @@ ground-truth region (``--regions truth``: the head frame's points under the trut
 or the ``regions=patches`` output for that label.  Each episode is then re-initialised (same
 seed, same world) and the simulator's ground-truth planner (``grasp_pose_from_points`` on the
 full labelled region and surface) is sent once too, for a same-episode comparison.
+
+``--markdown`` prints the summary as the markdown table of ``docs/benchmarks.md`` instead of JSON,
+with the date and machine (``--json`` still writes the JSON).
 """
 
 from __future__ import annotations
@@ -64,6 +68,56 @@ def against(ms: list[float], target_ms: float) -> dict[str, float]:
     return {**out, "target_ms": target_ms, "ratio": round(out["median_ms"] / target_ms, 2)}
 
 
+#: timing figure -> its row in the markdown table
+TIMING_ROWS = {
+    "cnn_per_image": "CNN inference per image (`perception=cnn`)",
+    "regions_per_object_mask": "regions per object, with the simulator's mask",
+    "regions_per_object_no_mask": "regions per object, without the mask (`regions=patches`)",
+    "antipodal_per_region": "grasp pose per region, `grasp_pose=antipodal`",
+    "grasp_pose_per_region": "grasp pose per region, `grasp_pose=dominant_plane`",
+}
+
+
+def timings_markdown(res: dict[str, Any]) -> str:
+    """The timing figures as a markdown table: median (p90), target, ratio."""
+    from graspaff.markdown import markdown_table, measured_on
+
+    rows = [
+        (
+            label,
+            f"{res[key]['median_ms']:.1f} ms ({res[key]['p90_ms']:.1f} ms)",
+            f"≤ {res[key]['target_ms']:g} ms",
+            f"{res[key]['ratio']:.2f}",
+        )
+        for key, label in TIMING_ROWS.items()
+        if key in res
+    ]
+    head = f"{measured_on()}; {len(res['classes'])} scene frames, {res['threads']} threads\n\n"
+    return head + markdown_table(("figure", "median (p90)", "target", "ratio"), rows)
+
+
+def grasp_markdown(res: dict[str, Any]) -> str:
+    """The ``--grasp`` summary as markdown tables."""
+    from graspaff.markdown import markdown_table, measured_on
+
+    def pct(v: float | None) -> str:
+        return "" if v is None else f"{v * 100:.1f} %"
+
+    rows = [
+        ("episodes", res["episodes"]),
+        (f"success, dominant-plane poses (patch from {res['regions']})", pct(res["success"])),
+        ("success, the simulator's planner on the same episodes", pct(res["reference_success"])),
+        ("outcomes", ", ".join(f"{k} {v}" for k, v in sorted(res["reasons"].items()))),
+    ]
+    per_class = [(k, pct(v)) for k, v in res["per_class"].items()]
+    return (
+        f"{measured_on()}\n\n"
+        + markdown_table(("figure", "measured"), rows)
+        + "\n\n"
+        + markdown_table(("class", "success"), per_class)
+    )
+
+
 def benchmark_frames() -> list[Any]:
     """The timed frames: one head-camera frame (640x480) of each of :data:`CLASSES`, in its
     class's first location's scene, with fixed seeds."""
@@ -93,6 +147,7 @@ def main() -> None:
     parser.add_argument("--regions", default="truth", choices=("truth", "patches"))
     parser.add_argument("--all-regions", action="store_true")
     parser.add_argument("--no-reference", action="store_true", help="skip the GT planner")
+    parser.add_argument("--markdown", action="store_true", help="print markdown tables, not JSON")
     args = parser.parse_args()
     warnings.filterwarnings("ignore")
     if args.grasp:
@@ -157,7 +212,7 @@ def main() -> None:
         "poses": n_pose_ok,
         "regions": n_poses,
     }
-    print(json.dumps(res, indent=1))
+    print(timings_markdown(res) if args.markdown else json.dumps(res, indent=1))
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(res, fh, indent=1)
@@ -259,7 +314,8 @@ def grasp_benchmark(args: argparse.Namespace) -> None:
         "reasons": dict(reasons),
         "rows": rows,
     }
-    print(json.dumps({k: v for k, v in res.items() if k != "rows"}, indent=1))
+    summary = {k: v for k, v in res.items() if k != "rows"}
+    print(grasp_markdown(summary) if args.markdown else json.dumps(summary, indent=1))
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(res, fh, indent=1)

@@ -5,7 +5,10 @@
   all+location) on the authors' data (``../shared/datasets/ardon2019``, when present) and on the
   embedded catalogue's worlds (1,000 worlds, generator seed 0, noise 0.1).
 
-    .venv/bin/python benchmarks/bench_reasoners.py [--json OUT.json] [--quick]
+    .venv/bin/python benchmarks/bench_reasoners.py [--json OUT.json] [--quick] [--markdown]
+
+``--markdown`` prints only the markdown tables of ``docs/benchmarks.md`` (timings and AUCs), with
+the date and machine.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ import numpy as np
 
 import graspaff.builtin
 from graspaff.data import embedded_worlds, read_worlds
+from graspaff.markdown import markdown_table, measured_on
 from graspaff.plugins import get_plugin_manager, load_registries
 from graspaff.reasoners.common import labels_of
 from graspaff.tasks.zero_shot import evaluate_seed, summarise
@@ -99,7 +103,9 @@ def timings(registries: Any, name: str, worlds: Sequence[World], repeats: int) -
     }
 
 
-def auc_table(registries: Any, worlds: Sequence[World], seeds: Sequence[int]) -> dict[str, Any]:
+def auc_table(
+    registries: Any, worlds: Sequence[World], seeds: Sequence[int], verbose: bool = True
+) -> dict[str, Any]:
     table: dict[str, Any] = {}
     for row, (name, overrides) in VARIANTS.items():
         for fs, attributes in FEATURES.items():
@@ -113,7 +119,8 @@ def auc_table(registries: Any, worlds: Sequence[World], seeds: Sequence[int]) ->
                 "per_seed": aucs,
                 "fit_s": float(np.mean([r["fit_s"] for r in records])),
             }
-            print(f"  {row:26s} {fs:13s} {mean:.3f} ± {std:.3f}", flush=True)
+            if verbose:
+                print(f"  {row:26s} {fs:13s} {mean:.3f} ± {std:.3f}", flush=True)
     return table
 
 
@@ -135,12 +142,31 @@ def markdown(table: dict[str, Any], paper: bool) -> str:
     return "\n".join(lines)
 
 
+def timings_markdown(timings: dict[str, dict[str, float]]) -> str:
+    rows = [
+        (
+            name,
+            f"{t['fit_s']:.2f} s",
+            f"{t['predict_one_ms']:.2f} ms",
+            f"{t['predict_1000_s']:.2f} s",
+            f"{t['predict_1000_soft_s']:.2f} s",
+        )
+        for name, t in timings.items()
+    ]
+    header = ("reasoner", "fit", "one query", "1,000 queries", "1,000 scored queries")
+    return markdown_table(header, rows)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", type=Path, help="also write the figures here")
     parser.add_argument("--quick", action="store_true", help="seed 0 only, one fit repeat")
     parser.add_argument("--timings-only", action="store_true", help="skip the AUC tables")
+    parser.add_argument("--markdown", action="store_true", help="print only the markdown tables")
     args = parser.parse_args()
+    say = (lambda *_: None) if args.markdown else print
+    say_table = print if args.markdown else (lambda *_: None)
+    say_table(measured_on())
     seeds = [0] if args.quick else [0, 1, 2, 3, 4]
     registries = load_registries(get_plugin_manager([graspaff.builtin], entry_points=False))
     datasets = {}
@@ -149,20 +175,22 @@ def main() -> None:
     datasets["embedded"] = embedded_worlds(1000, seed=0, noise=0.1)
     out: dict[str, Any] = {"seeds": seeds, "timings": {}, "zero_shot": {}}
     for ds, worlds in datasets.items():
-        print(f"timings on {ds} ({len(worlds)} worlds, all+location):")
+        say(f"timings on {ds} ({len(worlds)} worlds, all+location):")
         out["timings"][ds] = {}
         for name in REASONERS:
             t = timings(registries, name, worlds, 1 if args.quick else 3)
             out["timings"][ds][name] = t
-            print(
+            say(
                 f"  {name:14s} fit {t['fit_s']:.3f} s   one query {t['predict_one_ms']:.2f} ms"
                 f"   1,000 queries {t['predict_1000_s']:.3f} s"
-                f"   1,000 scored {t['predict_1000_soft_s']:.3f} s",
-                flush=True,
+                f"   1,000 scored {t['predict_1000_soft_s']:.3f} s"
             )
+        say_table(f"\nTimings on {ds} ({len(worlds)} worlds, all+location features):\n")
+        say_table(timings_markdown(out["timings"][ds]))
     for ds, worlds in datasets.items() if not args.timings_only else ():
-        print(f"zero-shot ROC AUC on {ds}, seeds {seeds}:")
-        out["zero_shot"][ds] = auc_table(registries, worlds, seeds)
+        say(f"zero-shot ROC AUC on {ds}, seeds {seeds}:")
+        say_table(f"\nZero-shot ROC AUC on {ds}, seeds {seeds}:\n")
+        out["zero_shot"][ds] = auc_table(registries, worlds, seeds, verbose=not args.markdown)
         print(markdown(out["zero_shot"][ds], paper=ds == "ardon2019"))
     if args.json:
         args.json.write_text(json.dumps(out, indent=1))

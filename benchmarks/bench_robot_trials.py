@@ -10,6 +10,8 @@ run dir, real physics), with ``trials.jobs`` local workers, then reads the per-t
 The estimate for 400 trials is ``setup + 400 * mean_trial / jobs`` where ``setup`` is one
 knowledge-base fit, scene build and renderer warm-up per class (16 classes, shared by the
 workers).  Other work sharing the cores makes both numbers pessimistic; say so when quoting.
+``--markdown`` prints the figures as the markdown table of ``docs/benchmarks.md`` instead of JSON,
+with the date and machine (``--out`` still writes the JSON).
 """
 
 from __future__ import annotations
@@ -21,8 +23,30 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+
+from graspaff.markdown import markdown_table, measured_on
+
+
+def figures_markdown(figures: dict[str, Any]) -> str:
+    """The figures of one run as a markdown table."""
+    rows = [
+        ("wall time of the run", f"{figures['wall_s']} s"),
+        (
+            "per trial, mean (median)",
+            f"{figures['mean_trial_s']} s ({figures['median_trial_s']} s)",
+        ),
+        ("setup per class (KB fit, scene, renderer warm-up)", f"{figures['setup_per_class_s']} s"),
+        ("estimate for the 400-trial experiment", f"{figures['estimate_400_trials_min']} min"),
+        *((f"stage `{k}`, mean per trial", f"{v} s") for k, v in figures["mean_stage_s"].items()),
+    ]
+    head = (
+        f"{measured_on()}; `+reasoner={figures['reasoner']}`, {figures['trials']} trials of"
+        f" {', '.join(figures['classes'])}, {figures['jobs']} jobs\n\n"
+    )
+    return head + markdown_table(("figure", "measured"), rows)
 
 
 def main() -> None:
@@ -33,6 +57,7 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--compare", default="[l1_logistic,l1_logistic:categorical]")
     ap.add_argument("--out", type=Path, default=None, help="write the figures as JSON here")
+    ap.add_argument("--markdown", action="store_true", help="print a markdown table, not JSON")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         run = Path(tmp) / "run"
@@ -78,7 +103,7 @@ def main() -> None:
         "mean_stage_s": {k: round(v, 3) for k, v in stages.items()},
         "estimate_400_trials_min": round(estimate / 60, 1),
     }
-    print(json.dumps(figures, indent=1))
+    print(figures_markdown(figures) if args.markdown else json.dumps(figures, indent=1))
     if args.out is not None:
         args.out.write_text(json.dumps(figures, indent=1))
 

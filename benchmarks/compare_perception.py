@@ -1,6 +1,7 @@
 """The perception stages' speed, this checkout against another git revision, in alternating runs.
 
     .venv/bin/python benchmarks/compare_perception.py --against REV [--rounds 8] [--json out.json]
+        [--markdown]
 
 A machine whose speed drifts from one minute to the next (a shared CPU) moves a single
 benchmark run by more than a change does.  This script renders the benchmark's frames once
@@ -9,6 +10,7 @@ the regions stage (with and without the simulator's mask) and the grasp pose in 
 processes that alternate between the two versions, ``--rounds`` times each.  It prints each
 round's medians, the medians over the rounds, and the speed-up (the revision's time over this
 checkout's; above 1 is faster).  Both versions read the same frames and run the same calls.
+``--markdown`` prints the medians and speed-ups as a markdown table instead of JSON.
 """
 
 from __future__ import annotations
@@ -105,11 +107,35 @@ def time_version(root: Path, frames: Path) -> dict[str, float]:
     return result
 
 
+def comparison_markdown(res: dict[str, Any]) -> str:
+    """The medians of both versions and the speed-ups as a markdown table."""
+    from graspaff.markdown import markdown_table, measured_on
+
+    rev = res["against"]
+    labels = {
+        "regions_mask_ms": "regions per object, with the simulator's mask",
+        "regions_no_mask_ms": "regions per object, without the mask",
+        "pose_ms": "grasp pose per region, `grasp_pose=dominant_plane`",
+    }
+    rows = [
+        (
+            labels[f],
+            f"{res[f]['this']:.1f} ms",
+            f"{res[f][rev]:.1f} ms",
+            f"{res[f]['speed_up']:.2f}×",
+        )
+        for f in FIGURES
+    ]
+    head = f"{measured_on()}; medians over {res['rounds']} alternating rounds\n\n"
+    return head + markdown_table(("figure", "this checkout", f"`{rev}`", "speed-up"), rows)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--against", required=True, help="git revision to compare with")
     parser.add_argument("--rounds", type=int, default=8)
     parser.add_argument("--json", default="")
+    parser.add_argument("--markdown", action="store_true", help="print a markdown table, not JSON")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory(prefix="graspaff-compare-") as tmp:
         frames, other = Path(tmp) / "frames.npz", Path(tmp) / "worktree"
@@ -137,7 +163,7 @@ def main() -> None:
         then = float(np.median([x[fig] for x in rounds[args.against]]))
         res[fig] = {"this": round(this, 2), args.against: round(then, 2)}
         res[fig]["speed_up"] = round(then / this, 2)
-    print(json.dumps(res, indent=1))
+    print(comparison_markdown(res) if args.markdown else json.dumps(res, indent=1))
     if args.json:  # written whole or not at all
         path = Path(args.json)
         part = path.with_name(path.name + ".part")

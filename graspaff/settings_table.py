@@ -129,7 +129,7 @@ def settings_markdown(registries: Registries, plugins: Collection[str] = SHIPPED
         parts.append(f"### `{kind}`")
         for impl in impls:
             config = impl.config
-            title = f"`{kind}={impl.name}` — `{config.__module__}.{config.__qualname__}`"
+            title = f"`{kind}={impl.name}` — `{config.__qualname__}`"
             title += f" (plugin `{impl.plugin}`)"
             summary = _summary(config)
             parts.append(f"**{title}**" + (f": {summary}" if summary else ""))

@@ -45,6 +45,9 @@ def main() -> None:
             median = statistics.median(times)
             rows.append((name, median, median / TARGET_S))
     if args.markdown:
+        from graspaff.markdown import measured_on
+
+        print(f"{measured_on()}; median of {max(1, args.repeats)} runs\n")
         print("| command | wall time (median) | target | ratio |")
         print("|---|---:|---:|---:|")
         for name, median, ratio in rows:

@@ -29,6 +29,11 @@ END = "<!-- settings-table:end -->"
 #: the plugins this repository ships; the tables cover these and no third party's
 SHIPPED_PLUGINS = ("builtin", "perception", "sapien", "naive_bayes")
 
+#: how a kind's implementation is chosen on the command line, where it differs from ``KIND=NAME``
+CHOSEN_BY = {"reasoner": "+reasoner", "scene": "+scene", "send": "sim.send"}
+#: the config node a kind's settings live under, where it is not the kind's name
+NODE = {"send": "sim"}
+
 _FIELD = re.compile(r"^\s+(\w+)\s*:[^#]*?(?:#\s*(.*))?$")
 
 
@@ -126,14 +131,15 @@ def settings_markdown(registries: Registries, plugins: Collection[str] = SHIPPED
         impls = [impl for impl in registry if impl.plugin in plugins]
         if not impls:
             continue
+        node = NODE.get(kind, kind)
         parts.append(f"### `{kind}`")
         for impl in impls:
             config = impl.config
-            title = f"`{kind}={impl.name}` — `{config.__qualname__}`"
+            title = f"`{CHOSEN_BY.get(kind, kind)}={impl.name}` — `{config.__qualname__}`"
             title += f" (plugin `{impl.plugin}`)"
             summary = _summary(config)
             parts.append(f"**{title}**" + (f": {summary}" if summary else ""))
-            rows = [(f"`{kind}.{k.strip('`')}`", *rest) for k, *rest in field_rows(config)]
+            rows = [(f"`{node}.{k.strip('`')}`", *rest) for k, *rest in field_rows(config)]
             parts.append(markdown_table(header, rows) if rows else "No settings.")
     return "\n\n".join(parts) + "\n"
 

@@ -88,17 +88,29 @@ def main() -> None:
     allv = [x for v in per_class.values() for x in v]
     if args.markdown:
         print(f"\n{measured_on()}; {len(allv)} episodes, seeds 0-{args.seeds - 1}\n")
+        rate, wall = float(np.mean(allv)), float(np.mean(walls))
         rows = [
-            ("strict success (lifted, held, by the target region)", share(allv), "≥ 95 %"),
+            (
+                "strict success (lifted ≥ 7.2 cm, held 0.5 s, by the target region)",
+                share(allv),
+                "≥ 95 %",
+                "met" if rate >= 0.95 else "not met",
+            ),
             (
                 "wall time per episode, mean (max)",
-                f"{np.mean(walls):.2f} s ({np.max(walls):.2f} s)",
+                f"{wall:.2f} s ({np.max(walls):.2f} s)",
                 "≤ 5 s",
+                f"{wall / 5:.2f}",
             ),
-            ("physics steps per second during grasps", f"{steps / max(sim_walls, 1e-9):.0f}", ""),
-            ("attempts used (episodes)", str(dict(sorted(n_attempts.items()))), ""),
+            (
+                "physics steps per second during grasps",
+                f"{steps / max(sim_walls, 1e-9):.0f}",
+                "",
+                "",
+            ),
+            ("attempts used (episodes)", str(dict(sorted(n_attempts.items()))), "", ""),
         ]
-        print(markdown_table(("figure", "measured", "target"), rows))
+        print(markdown_table(("figure", "measured", "target", "ratio"), rows))
         print(
             "\n"
             + markdown_table(("class", "success"), [(k, share(v)) for k, v in per_class.items()])

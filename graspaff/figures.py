@@ -11,13 +11,20 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from graspaff.files import atomic_path
-from graspaff.types import CameraFrame, GraspAffordance, Regions, Selection
+from graspaff.types import CameraFrame, GraspAffordance, GripperPose, Regions, Selection
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-#: Region colours used by every figure: 1 red, 2 green, 3 blue.
-REGION_COLOURS = {1: (0.90, 0.16, 0.16), 2: (0.16, 0.78, 0.24), 3: (0.16, 0.35, 0.94)}
+#: Region colours of every figure (RGB 0-1; Okabe-Ito orange, bluish green, reddish purple:
+#: told apart by colour-blind readers and unlike the PR2's red, green and blue links).
+REGION_COLOURS = {1: (0.90, 0.62, 0.0), 2: (0.0, 0.62, 0.45), 3: (0.80, 0.47, 0.65)}
+
+
+def region_colour_255(region: int) -> tuple[int, int, int]:
+    """``REGION_COLOURS[region]`` as 0-255 integers (for tinting images)."""
+    r, g, b = REGION_COLOURS[region]
+    return round(255 * r), round(255 * g), round(255 * b)
 
 
 def project(frame: CameraFrame, points: np.ndarray) -> np.ndarray:
@@ -42,18 +49,40 @@ def scene_figure(
     ga_r: GraspAffordance | None = None,
     selection: Selection | None = None,
     top: int = 3,
+    title: str = "",
+    outcome: str = "",
+    pose: GripperPose | None = None,
 ) -> None:
-    """Write the head image with ``regions`` overlaid and the ``top`` GA_r labels."""
+    """Write the head image with ``regions`` overlaid, a legend of their colours, the grasp
+    ``pose`` drawn (the pads' closing line and the approach), ``title`` and ``outcome`` above
+    and the ``top`` GA_r labels below."""
     h, w = frame.rgb.shape[:2]
     legend = 0.1 + 0.32 * top  # inches of labels below the image
+    header = 0.45 if title or outcome else 0.0  # inches of text above it
     from matplotlib.figure import Figure
+    from matplotlib.patches import Patch
 
-    fig = Figure(figsize=(w / 100, h / 100 + legend))
+    fig = Figure(figsize=(w / 100, h / 100 + legend + header))
     ax = fig.subplots()
     ax.imshow(frame.rgb)
     ax.set_xlim(0, w)
     ax.set_ylim(h, 0)
     ax.axis("off")
+    if title:
+        ax.set_title(title + (f"\n{outcome}" if outcome else ""), fontsize=9, loc="left")
+    elif outcome:
+        ax.set_title(outcome, fontsize=9, loc="left")
+    if pose is not None:
+        half = 0.5 * max(pose.width, 0.01) * pose.rotation[:, 1]
+        ends = project(frame, np.array([pose.position - half, pose.position + half]))
+        back = project(frame, np.array([pose.position - 0.06 * pose.approach, pose.position]))
+        ax.plot(ends[:, 0], ends[:, 1], color="white", linewidth=2.5, marker="o", markersize=4)
+        ax.annotate(
+            "",
+            xy=(back[1, 0], back[1, 1]),
+            xytext=(back[0, 0], back[0, 1]),
+            arrowprops={"arrowstyle": "->", "color": "white", "linewidth": 1.5},
+        )
     if regions is not None:
         for label, patch in regions.regions.items():
             uv = project(frame, patch.points)
@@ -72,6 +101,14 @@ def scene_figure(
                     va="center",
                     bbox={"facecolor": colour, "alpha": 0.8, "pad": 1, "linewidth": 0},
                 )
+    if regions is not None and regions.regions:
+        handles = [
+            Patch(color=REGION_COLOURS[r], label=f"region {r}")
+            for r in sorted(regions.regions)
+            if r in REGION_COLOURS
+        ]
+        handles += [Patch(color="white", label="grasp")] if pose is not None else []
+        ax.legend(handles=handles, loc="upper right", fontsize=7, framealpha=0.7)
     if ga_r is not None:
         ranked = ga_r.ranked()[:top]
         for k, (affordance, region, p) in enumerate(ranked):
@@ -88,7 +125,8 @@ def scene_figure(
                 va="top",
                 color=REGION_COLOURS.get(region, (0.0, 0.0, 0.0)),
             )
-    fig.subplots_adjust(left=0, right=1, top=1, bottom=legend / (h / 100 + legend))
+    total = h / 100 + legend + header
+    fig.subplots_adjust(left=0, right=1, top=1 - header / total, bottom=legend / total)
     save_atomic(fig, path)
 
 

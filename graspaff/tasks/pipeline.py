@@ -83,6 +83,13 @@ class PipelineTask:
                 outcome.ga_r,
                 outcome.selection,
                 top=3,
+                title=f"{record['object']} in the {record['scene']}",
+                outcome=(
+                    "grasped"
+                    if outcome.success
+                    else f"{record['result'].get('stage', 'sendToRobot')}: {outcome.reason}"
+                ),
+                pose=outcome.pose,
             )
         write_atomic(ctx.output_dir / "run.json", json.dumps(record, indent=2, default=float))
         if ctx.console is not None:

@@ -351,6 +351,7 @@ def run_trial(
             **judged,
         )
         if figure_dir is not None and outcome.frame is not None:
+            failure = judged["failure"]
             scene_figure(
                 outcome.frame,
                 figure_dir / f"{spec.id}.png",
@@ -358,6 +359,15 @@ def run_trial(
                 outcome.ga_r,
                 outcome.selection,
                 top=int(cfg.task.get("top", 3)),
+                title=f"{spec.object_class} in the {spec.scene} (trial {spec.id})",
+                outcome=(
+                    f"held region {outcome.selection.region}"
+                    if judged["grasp"] and outcome.selection is not None
+                    else f"failed: {failure['stage']} {failure['reason']}"
+                    if failure
+                    else "not executed"
+                ),
+                pose=outcome.pose,
             )
         timings = {"scene": t_scene, **outcome.timings_s}
     except Exception as exc:  # a crash in one trial is that trial's failure

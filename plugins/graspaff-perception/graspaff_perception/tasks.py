@@ -30,6 +30,7 @@ import numpy as np
 from omegaconf import DictConfig
 
 from graspaff.catalogue import VOCABULARY, load_catalogue
+from graspaff.figures import REGION_COLOURS, region_colour_255
 from graspaff.registry import ConfigError, RunContext
 from graspaff.types import ATTRIBUTES, CameraFrame, Labels, NoResult, Regions
 from graspaff_perception.frames import with_truth
@@ -43,7 +44,6 @@ if TYPE_CHECKING:  # the simulator's frames are imported only when a task render
 
 RESULT_FILE = "perception_eval.json"
 CONTEXTS = ("cubic", "cylindrical", "irregular", "spherical")
-REGION_COLOURS = {1: (230, 60, 60), 2: (60, 200, 80), 3: (70, 110, 240)}
 
 
 def _progress(ctx: RunContext, description: str) -> Any:
@@ -543,7 +543,8 @@ def overlay_regions(
     rgb: np.ndarray, pixels: np.ndarray, labels: np.ndarray, alpha: float = 0.55
 ) -> np.ndarray:
     img = rgb.astype(np.float64).copy()
-    for r, colour in REGION_COLOURS.items():
+    for r in REGION_COLOURS:
+        colour = region_colour_255(r)
         sel = pixels[labels == r]
         if len(sel):
             img[sel[:, 0], sel[:, 1]] = (1 - alpha) * img[sel[:, 0], sel[:, 1]] + alpha * np.array(
@@ -587,10 +588,7 @@ def save_regions_figure(
                 f"{i + 1}. ({a}, region {r}) p={p:.2f}" for i, (a, r, p) in enumerate(top3[k])
             ]
         ax.set_title("\n".join(lines), fontsize=8, loc="left")
-    handles = [
-        Patch(color=(c[0] / 255, c[1] / 255, c[2] / 255), label=f"region {r}")
-        for r, c in REGION_COLOURS.items()
-    ]
+    handles = [Patch(color=c, label=f"region {r}") for r, c in REGION_COLOURS.items()]
     fig.legend(handles=handles, loc="lower center", ncol=3, fontsize=8)
     fig.tight_layout(rect=(0, 0.05, 1, 1))
     atomic_write_bytes(path, _png(fig))

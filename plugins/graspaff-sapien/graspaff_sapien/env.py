@@ -23,8 +23,6 @@ GL_TO_CV = np.diag([1.0, -1.0, -1.0, 1.0])
 #: from the image origin than OpenCV's for the same camera.
 OPENGL_TO_CV_PIXELS = np.array([[0.0, 0.0, 0.5], [0.0, 0.0, 0.5], [0.0, 0.0, 0.0]])
 
-REGION_COLORS = {1: (230, 40, 40), 2: (40, 200, 60), 3: (40, 90, 240)}
-
 
 def rendering_available() -> bool:
     """Whether SAPIEN can create a Vulkan render device here (lavapipe on CPU machines)."""

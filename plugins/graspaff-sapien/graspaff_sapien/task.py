@@ -19,10 +19,10 @@ from typing import Any
 import numpy as np
 
 from graspaff.data import write_atomic
+from graspaff.figures import REGION_COLOURS, region_colour_255
 from graspaff.pipeline import send_node
 from graspaff.registry import RunContext
 from graspaff.types import NoResult
-from graspaff_sapien.env import REGION_COLORS
 from graspaff_sapien.trials import grasp_region
 
 
@@ -48,10 +48,10 @@ def overview_image(env: Any, region: int) -> np.ndarray:
     frame = env.overview()
     rgb = frame.rgb.astype(np.float64)
     regions = env.region_map()
-    for r, color in REGION_COLORS.items():
+    for r in REGION_COLOURS:
         mask = regions == r
         alpha = 0.75 if r == region else 0.25
-        rgb[mask] = (1 - alpha) * rgb[mask] + alpha * np.asarray(color, dtype=np.float64)
+        rgb[mask] = (1 - alpha) * rgb[mask] + alpha * np.asarray(region_colour_255(r), float)
     return np.clip(rgb, 0, 255).astype(np.uint8)
 
 

@@ -121,9 +121,9 @@ def grasp_markdown(res: dict[str, Any]) -> str:
 def benchmark_frames() -> list[Any]:
     """The timed frames: one head-camera frame (640x480) of each of :data:`CLASSES`, in its
     class's first location's scene, with fixed seeds."""
-    from graspaff_perception.scene_data import SCENE_OF_LOCATION, SceneRenderer
+    from graspaff_perception.scene_data import SceneRenderer
 
-    from graspaff.catalogue import load_catalogue
+    from graspaff.catalogue import SCENE_OF_LOCATION, load_catalogue
 
     cat = load_catalogue()
     renderer = SceneRenderer(640, 480)

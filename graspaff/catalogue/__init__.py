@@ -63,6 +63,8 @@ SCENE_LOCATIONS: Mapping[str, str] = {
     "living_room": "livingroom",
     "closet": "closet",
 }
+#: The scene of each location constant (the inverse of :data:`SCENE_LOCATIONS`).
+SCENE_OF_LOCATION: Mapping[str, str] = {loc: scene for scene, loc in SCENE_LOCATIONS.items()}
 
 
 def instance_weights(n: int) -> list[float]:

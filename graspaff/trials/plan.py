@@ -14,11 +14,9 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from graspaff.catalogue import SCENE_LOCATIONS, Catalogue, ObjectClass
+from graspaff.catalogue import SCENE_LOCATIONS, SCENE_OF_LOCATION, Catalogue, ObjectClass
 from graspaff.metrics import SHAPE_CONTEXT
 from graspaff.registry import ConfigError
-
-SCENE_OF_LOCATION = {location: scene for scene, location in SCENE_LOCATIONS.items()}
 
 
 @dataclass(frozen=True)

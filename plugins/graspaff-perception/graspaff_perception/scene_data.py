@@ -22,11 +22,10 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from graspaff.catalogue import SCENE_LOCATIONS, load_catalogue
+from graspaff.catalogue import SCENE_LOCATIONS, SCENE_OF_LOCATION, load_catalogue
 from graspaff.types import CameraFrame, FloatArray
 
 SCENES: tuple[str, ...] = tuple(SCENE_LOCATIONS)  # scene names (office, kitchen, dining_room...)
-SCENE_OF_LOCATION: Mapping[str, str] = {loc: s for s, loc in SCENE_LOCATIONS.items()}
 
 
 @dataclass(frozen=True)

@@ -3,27 +3,15 @@
 
 from __future__ import annotations
 
-from typing import Any
-
-from graspaff.catalogue import SCENE_LOCATIONS
 from graspaff.hookspecs import Register, hookimpl
-
-
-def _scene_factory(name: str) -> Any:
-    def factory(config: Any) -> Any:
-        from graspaff_sapien.scenes import Scene
-
-        return Scene(name, config)
-
-    return factory
 
 
 @hookimpl
 def register_scenes(register: Register) -> None:
-    from graspaff_sapien.scenes import make_scene_config
+    from graspaff_sapien.scenes import builtin_scenes, make_scene_config, scene_factory
 
-    for name in SCENE_LOCATIONS:
-        register(name, _scene_factory(name), make_scene_config(name))
+    for spec in builtin_scenes():
+        register(spec.name, scene_factory(spec), make_scene_config(spec))
 
 
 @hookimpl

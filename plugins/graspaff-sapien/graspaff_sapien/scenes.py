@@ -1,4 +1,8 @@
-"""The dataset's seven locations as SAPIEN scenes (``+scene=office`` ...).
+"""SAPIEN scenes (``+scene=office`` ...): the dataset's seven locations, and any a plugin adds.
+
+A scene is one :class:`SceneSpec` (name, location, support, style); a plugin adds one with
+``register(spec.name, scene_factory(spec), make_scene_config(spec))`` in its
+``register_scenes`` hook.
 
 A scene's ``build()`` makes the static world once: floor, walls, the support the object stands
 on (table, desk, counter, shelf ...) at a height the PR2 reaches, location-typical furniture and
@@ -18,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from graspaff.catalogue import SCENE_LOCATIONS, load_catalogue
+from graspaff.catalogue import SCENE_LOCATIONS, VOCABULARY, load_catalogue
 from graspaff.registry import UnknownImplementation
 from graspaff_sapien.objects import ObjectModel, build_object
 
@@ -176,6 +180,43 @@ STYLES: dict[str, SceneStyle] = {
 }
 
 
+@dataclass(frozen=True)
+class SceneSpec:
+    """A scene as a plugin registers it: its name (``+scene=NAME``), the dataset location it
+    stands for (the KB's evidence), its support (height, front edge in front of the robot
+    base, depth, width; metres) and its look (floor, walls, furniture, light)."""
+
+    name: str
+    location: str
+    support: tuple[float, float, float, float]
+    style: SceneStyle
+
+    def __post_init__(self) -> None:
+        locations = VOCABULARY["location"]
+        if self.location not in locations:
+            raise ValueError(
+                f"scene {self.name!r}: location {self.location!r}; expected one of {locations}"
+            )
+
+
+def builtin_scenes() -> tuple[SceneSpec, ...]:
+    """The dataset's seven locations as scenes."""
+    return tuple(
+        SceneSpec(name, SCENE_LOCATIONS[name], SUPPORTS[name], style)
+        for name, style in STYLES.items()
+    )
+
+
+def scene_spec(scene: SceneSpec | str) -> SceneSpec:
+    """``scene`` itself, or the built-in scene of that name."""
+    if isinstance(scene, SceneSpec):
+        return scene
+    found = {spec.name: spec for spec in builtin_scenes()}
+    if scene not in found:
+        raise UnknownImplementation("scene", scene, sorted(found))
+    return found[scene]
+
+
 @dataclass
 class SceneConfig:
     """A scene's parameters (the Hydra schema of ``+scene=NAME``)."""
@@ -193,17 +234,18 @@ class SceneConfig:
     solver_iterations: int = 20
 
 
-def default_objects(scene: str) -> list[str]:
+def default_objects(scene: SceneSpec | str) -> list[str]:
     """The catalogue classes found at ``scene``'s location."""
-    location = SCENE_LOCATIONS[scene]
+    location = scene_spec(scene).location
     return [c.name for c in load_catalogue().values() if location in c.locations]
 
 
-def make_scene_config(scene: str) -> type:
+def make_scene_config(scene: SceneSpec | str) -> type:
     """A config dataclass for ``scene`` whose ``objects`` default to its location's classes
     and whose support (height, position, size) is the scene's own."""
-    objects = default_objects(scene)
-    h, x, depth, width = SUPPORTS[scene]
+    spec = scene_spec(scene)
+    objects = default_objects(spec)
+    h, x, depth, width = spec.support
 
     @dataclass
     class _Config(SceneConfig):
@@ -214,24 +256,33 @@ def make_scene_config(scene: str) -> type:
         support_width: float = width
 
     _Config.__name__ = _Config.__qualname__ = (
-        "".join(p.title() for p in scene.split("_")) + "SceneConfig"
+        "".join(p.title() for p in spec.name.split("_")) + "SceneConfig"
     )
     _Config.__doc__ = (
-        f"``+scene={scene}``: {STYLES[scene].support_kind} in a {scene.replace('_', ' ')}."
+        f"``+scene={spec.name}``: {spec.style.support_kind} in a {spec.name.replace('_', ' ')}."
     )
     return _Config
+
+
+def scene_factory(spec: SceneSpec) -> Any:
+    """The registry factory of ``spec``: its config in, a :class:`Scene` out."""
+
+    def factory(config: SceneConfig) -> Scene:
+        return Scene(spec, config)
+
+    return factory
 
 
 class Scene:
     """One location: ``build()`` the static world once, ``initialize()`` each episode."""
 
-    def __init__(self, name: str, config: SceneConfig) -> None:
-        if name not in STYLES:
-            raise UnknownImplementation("scene", name, sorted(STYLES))
-        self.name = name
-        self.location = SCENE_LOCATIONS[name]
+    def __init__(self, spec: SceneSpec | str, config: SceneConfig) -> None:
+        spec = scene_spec(spec)
+        self.spec = spec
+        self.name = spec.name
+        self.location = spec.location
         self.config = config
-        self.style = STYLES[name]
+        self.style = spec.style
         self._built: Any = None
         self._robot_spec: Any = None
         self._ik: Any = None

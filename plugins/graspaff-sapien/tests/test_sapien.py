@@ -354,3 +354,45 @@ def test_panda_grasp_lifts():
     result, _ = grasp_region(env, 1, SapienSend(SapienSendConfig()))
     assert result.success, result
     assert result.contact_region == 1 and result.lift_height_m > 0.07
+
+
+def test_a_plugin_adds_a_scene_and_a_grasp_episode_runs_in_it():
+    from graspaff_sapien.scenes import SceneSpec, SceneStyle, make_scene_config, scene_factory
+
+    from graspaff.hookspecs import hookimpl
+
+    workshop = SceneSpec(
+        "workshop",
+        "office",
+        (0.78, 0.42, 0.6, 1.2),
+        SceneStyle(
+            floor=(0.4, 0.4, 0.4),
+            walls=(0.8, 0.8, 0.75),
+            support=(0.5, 0.35, 0.2),
+            support_kind="workbench",
+            furniture=(),
+        ),
+    )
+
+    class WorkshopPlugin:
+        @hookimpl
+        def register_scenes(self, register):
+            register(workshop.name, scene_factory(workshop), make_scene_config(workshop))
+
+    pm = get_plugin_manager([sapien_plugin, WorkshopPlugin()], entry_points=False)
+    registries = load_registries(pm)
+    assert "workshop" in registries["scene"].names()
+    scene = registries["scene"].build({"name": "workshop", "render": False, "distractors": 0})
+    assert scene.location == "office" and scene.config.support_height == 0.78
+    env = scene.initialize(0, "knife")
+    assert env.world.support_top == pytest.approx(0.78)
+    result, _pose = grasp_region(env, 3, SapienSend(SapienSendConfig()))
+    assert result.success and result.contact_region == 3, result
+
+
+def test_a_scene_names_a_dataset_location():
+    from graspaff_sapien.scenes import SceneSpec, builtin_scenes
+
+    style = builtin_scenes()[0].style
+    with pytest.raises(ValueError, match="location 'garage'"):
+        SceneSpec("garage", "garage", (0.7, 0.4, 0.6, 1.2), style)

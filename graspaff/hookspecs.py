@@ -25,6 +25,7 @@ import pluggy
 from graspaff.types import (
     CameraFrame,
     ExecutionResult,
+    FloatArray,
     GraspAffordance,
     GraspScene,
     Gripper,
@@ -127,6 +128,54 @@ class SendToRobot(Protocol):
     def __call__(self, pose: GripperPose, env: Environment) -> ExecutionResult: ...
 
 
+@runtime_checkable
+class Scene(Protocol):
+    """A place episodes happen in: the static world is made once, each episode on top of it."""
+
+    def build(self, robot: Any = None, ik: Any = None) -> Any:
+        """Make the static world with ``robot`` (a :class:`Robot`) and ``ik`` (an
+        :class:`IKSolver`); each has a default."""
+        ...
+
+    def initialize(
+        self, seed: int, object_name: str | None = None, region: int | None = None
+    ) -> Environment:
+        """One episode: the object (drawn from ``seed`` when None), its pose, distractors."""
+        ...
+
+
+@runtime_checkable
+class Robot(Protocol):
+    """A robot description: everything about a robot that the simulator, the motion planner
+    and the pose stages use (links, joints, gripper, camera mount, where it grasps from)."""
+
+    name: str
+
+    def gripper_geometry(self, base_pose: FloatArray) -> Gripper:
+        """Its gripper as the pose stages see it, for its base at ``base_pose`` (4 x 4)."""
+        ...
+
+
+@runtime_checkable
+class IKSolver(Protocol):
+    """Inverse (and forward) kinematics of a :class:`Robot`'s arm, in its base frame."""
+
+    def solve(
+        self,
+        spec: Any,
+        target_in_base: FloatArray,
+        start: Mapping[str, float] | None = None,
+        accept: Callable[[dict[str, float]], bool] | None = None,
+    ) -> Any:
+        """Joint values reaching ``target_in_base`` (4 x 4) from ``start``, the first solution
+        ``accept`` takes; the result says ``ok`` and the errors."""
+        ...
+
+    def fk(self, spec: Any, q: Mapping[str, float], frame: str | None = None) -> FloatArray:
+        """The pose of ``frame`` (default the tool frame) for joint values ``q``."""
+        ...
+
+
 class GraspaffSpec:
     """The hook specifications.  Each is called as ``hook.NAME(register=callback)``."""
 
@@ -162,17 +211,17 @@ class GraspaffSpec:
 
     @hookspec
     def register_scenes(self, register: Register) -> None:
-        """Register scenes; a factory returns an object with ``build()`` and
-        ``initialize(seed, object)`` that gives an :class:`Environment`.
-        Selected by ``+scene=NAME``."""
+        """Register scenes; a factory returns a :class:`Scene`.  Selected by ``+scene=NAME``."""
 
     @hookspec
     def register_robots(self, register: Register) -> None:
-        """Register robot descriptions (URDF, arm, gripper).  Selected by ``robot=NAME``."""
+        """Register robot descriptions; a factory returns a :class:`Robot`.
+        Selected by ``robot=NAME``."""
 
     @hookspec
     def register_ik_solvers(self, register: Register) -> None:
-        """Register inverse-kinematics solvers for a robot.  Selected by ``ik=NAME``."""
+        """Register inverse-kinematics solvers; a factory returns an :class:`IKSolver`.
+        Selected by ``ik=NAME``."""
 
     @hookspec
     def register_tasks(self, register: Register) -> None:
@@ -202,10 +251,13 @@ __all__ = [
     "Environment",
     "ExtractGraspPose",
     "GraspaffSpec",
+    "IKSolver",
     "ImageToLabels",
     "NoResult",
     "RegionsFromCloud",
     "Register",
+    "Robot",
+    "Scene",
     "SelectGrasp",
     "SemanticRelation",
     "SendToRobot",

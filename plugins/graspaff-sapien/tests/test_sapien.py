@@ -396,3 +396,14 @@ def test_a_scene_names_a_dataset_location():
     style = builtin_scenes()[0].style
     with pytest.raises(ValueError, match="location 'garage'"):
         SceneSpec("garage", "garage", (0.7, 0.4, 0.6, 1.2), style)
+
+
+def test_the_sapien_scene_robot_and_ik_meet_the_core_protocols(registries):
+    from graspaff_sapien.ik import PlacoIK, PlacoIKConfig
+
+    from graspaff.hookspecs import IKSolver, Robot
+    from graspaff.hookspecs import Scene as SceneProtocol
+
+    assert isinstance(registries["scene"].build({"name": "office", "render": False}), SceneProtocol)
+    assert isinstance(pr2_spec(), Robot) and isinstance(panda_spec(), Robot)
+    assert isinstance(PlacoIK(PlacoIKConfig()), IKSolver)

@@ -31,6 +31,7 @@ from graspaff.registry import ConfigError
 from graspaff.types import CameraFrame, Labels, NoResult
 from graspaff_perception.cnn_config import CnnConfig
 from graspaff_perception.frames import check_frame, mask_pixels
+from graspaff_perception.manifest import check_model_file
 from graspaff_perception.patches import PatchesConfig, segment_target
 
 STAGE = "imageToLabels"
@@ -255,8 +256,10 @@ class CnnPerception:
             self.error = f"no CNN weights at {path}; run `graspaff task=train_perception`"
             return
         try:
+            check_model_file(path)
+            check_model_file(path.with_suffix(".json"))
             self.model, self.card = load_model(path, config.width)
-        except Exception as exc:  # unreadable weights or card, or another architecture
+        except Exception as exc:  # changed, unreadable weights or card, another architecture
             self.error = f"unusable CNN weights {path}: {type(exc).__name__}: {exc}"
 
     def __call__(self, frame: CameraFrame) -> Labels | NoResult:

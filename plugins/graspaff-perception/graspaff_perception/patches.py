@@ -73,6 +73,7 @@ from graspaff_perception.geometry import (
     voxel_downsample,
     voxel_groups,
 )
+from graspaff_perception.manifest import ModelFileError, check_model_file
 from graspaff_perception.refine import (
     PointEnsemble,
     PointTrees,
@@ -1048,8 +1049,9 @@ class Patches:
             )
             return None
         try:
+            check_model_file(path)
             svm, _ = RbfSvm.load(path)
-        except (OSError, ValueError, KeyError, zipfile.BadZipFile) as exc:
+        except (OSError, ValueError, KeyError, zipfile.BadZipFile, ModelFileError) as exc:
             self.model_error = f"unreadable region SVM {path}{where}: {type(exc).__name__}: {exc}"
             return None
         if not config.refine:
@@ -1097,8 +1099,9 @@ class Patches:
             self.model_error = f"no {what} at {path}; {retrain} or set {switch}=false"
             return None
         try:
+            check_model_file(path)
             model, _ = kind.load(path)
-        except (OSError, ValueError, KeyError, zipfile.BadZipFile) as exc:
+        except (OSError, ValueError, KeyError, zipfile.BadZipFile, ModelFileError) as exc:
             self.model_error = f"unreadable {what} {path}: {type(exc).__name__}: {exc}"
             return None
         if model.n_features != n_features:

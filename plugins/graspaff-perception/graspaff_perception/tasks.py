@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 import time
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
@@ -34,6 +35,7 @@ from graspaff.figures import REGION_COLOURS, region_colour_255
 from graspaff.registry import ConfigError, RunContext
 from graspaff.types import ATTRIBUTES, CameraFrame, Labels, NoResult, Regions
 from graspaff_perception.frames import with_truth
+from graspaff_perception.manifest import write_manifest
 from graspaff_perception.metrics import PAPER_HAUSDORFF, SHAPE_CONTEXT, bootstrap_ci
 from graspaff_perception.svm import atomic_write_bytes, atomic_write_text
 
@@ -303,6 +305,19 @@ class TrainPerception:
                 )
                 save_model(model, out / "cnn.pt", card)
                 result["cnn"] = {"accuracy": ev["accuracy"], "mean_accuracy": ev["mean_accuracy"]}
+        written = {
+            name
+            for name, on in (
+                ("regions_svm.npz", c.regions),
+                ("regions_refine.npz", c.refine),
+                ("regions_context.npz", c.context),
+                ("cnn.pt", c.cnn),
+                ("cnn.json", c.cnn),
+            )
+            if on
+        }
+        command = " ".join(["graspaff", *sys.argv[1:]])
+        result["manifest"] = str(write_manifest(out, command, written))
         atomic_write_text(
             Path(ctx.output_dir) / "train_perception.json", json.dumps(result, indent=1)
         )

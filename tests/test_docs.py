@@ -73,6 +73,7 @@ def test_every_stage_hook_has_an_example() -> None:
         "register_extract_grasp_pose",
         "register_send_to_robot",
         "register_tasks",
+        "register_scenes,",
     }
 
 
@@ -140,6 +141,11 @@ def test_examples_work_as_a_pipeline(registries: Registries, tmp_path: Path) -> 
     narrow_out = run_algorithm1(Env(0.001), stages, by_place, strict=True)
     assert narrow_out.result is None and narrow_out.failure is not None
     assert narrow_out.failure.reason == "too_wide"
+
+
+def test_the_scene_example_registers_a_scene(registries: Registries) -> None:
+    cfg = registries["scene"].get("workshop").configure()
+    assert cfg.support_height == 0.78 and "box" in cfg.objects
 
 
 def test_task_example_writes_its_counts(registries: Registries, tmp_path: Path) -> None:

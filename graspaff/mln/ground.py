@@ -427,8 +427,8 @@ def grounding_sizes(mln: MLN, domains: Mapping[str, Sequence[str]]) -> list[int]
     """How many ground formulas each formula (template expansions included) would make over
     ``domains``, computed from the domain sizes without grounding anything."""
     sizes = []
-    for f in mln.formulas:
-        var_dom = variable_domains(f.body, mln.predicates)
+    for i, f in enumerate(mln.formulas):
+        var_dom = mln.variable_domains_of(i)
         n = 2 ** sum(1 for a in atoms_of(f.body) if a.star)
         for dom in var_dom.values():
             n *= len(domains.get(dom, ()))

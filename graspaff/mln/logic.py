@@ -179,21 +179,35 @@ def children(node: Node) -> tuple[Node, ...]:
 def atoms_of(node: Node) -> Iterator[Atom]:
     """All atoms of ``node`` (depth-first, left to right)."""
     if isinstance(node, Atom):
-        yield node
-        return
+        return iter((node,))
+    out: list[Atom] = []
+    _collect_atoms(node, out)
+    return iter(out)
+
+
+def _collect_atoms(node: Node, out: list[Atom]) -> None:
     for sub in children(node):
-        yield from atoms_of(sub)
+        if isinstance(sub, Atom):
+            out.append(sub)
+        else:
+            _collect_atoms(sub, out)
 
 
 def terms_of(node: Node) -> Iterator[Term]:
+    out: list[Term] = []
+    _collect_terms(node, out)
+    return iter(out)
+
+
+def _collect_terms(node: Node, out: list[Term]) -> None:
     if isinstance(node, Atom):
-        yield from node.args
+        out.extend(node.args)
     elif isinstance(node, Equal):
-        yield node.left
-        yield node.right
+        out.append(node.left)
+        out.append(node.right)
     else:
         for sub in children(node):
-            yield from terms_of(sub)
+            _collect_terms(sub, out)
 
 
 def free_variables(node: Node) -> list[str]:

@@ -27,6 +27,7 @@ from .logic import (
     Term,
     Var,
     atoms_of,
+    children,
     format_formula,
     map_terms,
 )
@@ -58,20 +59,20 @@ def variable_domains(node: Node, predicates: Mapping[str, Predicate]) -> dict[st
 
 
 def _equalities(node: Node) -> list[Equal]:
+    """All equalities of ``node`` (depth-first, left to right)."""
     if isinstance(node, Equal):
         return [node]
-    if isinstance(node, Atom):
-        return []
-    subs: tuple[Node, ...]
-    if isinstance(node, (And, Or)):
-        subs = node.args
-    elif isinstance(node, (Implies, Iff)):
-        subs = (node.left, node.right)
-    elif isinstance(node, Not):
-        subs = (node.arg,)
-    else:
-        subs = (node.body,)
-    return [e for s in subs for e in _equalities(s)]
+    out: list[Equal] = []
+    _collect_equalities(node, out)
+    return out
+
+
+def _collect_equalities(node: Node, out: list[Equal]) -> None:
+    for sub in children(node):
+        if isinstance(sub, Equal):
+            out.append(sub)
+        elif not isinstance(sub, Atom):
+            _collect_equalities(sub, out)
 
 
 def _map_atoms(node: Node, fn: dict[int, Node]) -> Node:
@@ -140,8 +141,7 @@ class MLN:
         self.formulas: list[Formula] = list(formulas)
         self.domains: Domains = {k: tuple(v) for k, v in (domains or {}).items()}
         self.grammar = normalise_grammar(grammar)
-        for f in self.formulas:
-            variable_domains(f.body, self.predicates)
+        self._variable_domains = [variable_domains(f.body, self.predicates) for f in self.formulas]
 
     # -- construction ------------------------------------------------------------------------
     @classmethod
@@ -207,6 +207,10 @@ class MLN:
         body = formula.body if isinstance(formula, Formula) else formula
         return format_formula(body, self.grammar)
 
+    def variable_domains_of(self, index: int) -> dict[str, str]:
+        """Domain name of every variable of formula ``index`` (see :func:`variable_domains`)."""
+        return self._variable_domains[index]
+
     # -- domains and templates ---------------------------------------------------------------
     def collect_domains(self, databases: Iterable[Database] = ()) -> Domains:
         """Union of declared domains, formula constants and database constants (as pracmln)."""
@@ -216,8 +220,8 @@ class MLN:
                 doms.setdefault(d, {})
         for name, values in self.domains.items():
             doms.setdefault(name, {}).update(dict.fromkeys(values))
-        for f in self.formulas:
-            var_dom = variable_domains(f.body, self.predicates)
+        for i, f in enumerate(self.formulas):
+            var_dom = self._variable_domains[i]
             for atom in atoms_of(f.body):
                 for term, dom in zip(atom.args, self.predicates[atom.pred].domains, strict=True):
                     if isinstance(term, Const):

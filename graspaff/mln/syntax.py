@@ -449,6 +449,63 @@ def _line_weight(token: str, source: str, line: int) -> float | None:
     return None
 
 
+# -- conjunctions of literals ------------------------------------------------------------------
+
+#: One literal of a plain conjunction: ``pred(a,b)`` or ``!pred(a,b)`` with word-character
+#: arguments (``?x`` variables in PRACGrammar).
+_PLAIN_LITERAL = {
+    "PRAC": r"!?\s*\w+\s*\(\s*\??\w+(?:\s*,\s*\??\w+)*\s*\)",
+    "Standard": r"!?\s*\w+\s*\(\s*\w+(?:\s*,\s*\w+)*\s*\)",
+}
+_PLAIN_CONJUNCTION = {
+    grammar: re.compile(rf"{literal}(?:\s*\^\s*{literal})*", re.ASCII)
+    for grammar, literal in _PLAIN_LITERAL.items()
+}
+_QUANTIFIERS = ("EXIST", "EXISTS")
+
+
+class _PlainConjunctions:
+    """Parser of the most common formula shape, a conjunction of literals over plain arguments
+    (``a(x,B) ^ !b(x)``), with the atoms of one file shared; :meth:`parse` gives what
+    :class:`_Parser` gives, or None for any other text."""
+
+    def __init__(self, grammar: str) -> None:
+        self.grammar = grammar
+        self.pattern = _PLAIN_CONJUNCTION[grammar]
+        self.atoms: dict[str, Atom] = {}
+
+    def term(self, text: str) -> Term:
+        if self.grammar == "PRAC":
+            return Var(text[1:]) if text.startswith("?") else Const(text)
+        return Var(text) if text[0].islower() else Const(text)
+
+    def atom(self, text: str) -> Atom | None:
+        atom = self.atoms.get(text)
+        if atom is None:
+            name, _, args = text.partition("(")
+            name = name.strip()
+            if name in _QUANTIFIERS:
+                return None
+            terms = tuple(self.term(a.strip()) for a in args.rstrip()[:-1].split(","))
+            atom = self.atoms[text] = Atom(name, terms)
+        return atom
+
+    def parse(self, text: str) -> tuple[Node, list[Atom]] | None:
+        if not self.pattern.fullmatch(text):
+            return None
+        literals: list[Node] = []
+        atoms: list[Atom] = []
+        for part in text.split("^"):
+            part = part.strip()
+            negated = part.startswith("!")
+            atom = self.atom(part[1:].lstrip() if negated else part)
+            if atom is None:
+                return None
+            atoms.append(atom)
+            literals.append(Not(atom) if negated else atom)
+        return (literals[0] if len(literals) == 1 else And(tuple(literals))), atoms
+
+
 # -- files -----------------------------------------------------------------------------------
 
 _BLOCK_COMMENT = re.compile(r"/\*.*?\*/", re.S)
@@ -531,6 +588,8 @@ def parse_mln_text(
     fixweight = False
     fuzzy_line: int | None = None
     unique: tuple[str, ...] = ()
+    plain = _PlainConjunctions(grammar)
+    weights: dict[str, float | None] = {}
     for number, line in _lines(text):
         if line.startswith("#"):
             um = _UNIQUE.match(line)
@@ -591,7 +650,11 @@ def parse_mln_text(
             )
             continue
         first, rest = _split_first(line)
-        weight = _line_weight(first, source, number) if rest.strip() and decl is None else None
+        weight = None
+        if rest.strip() and decl is None:
+            if first not in weights:
+                weights[first] = _line_weight(first, source, number)
+            weight = weights[first]
         if weight is None:
             if decl is not None and (decl.name not in declared or declared[decl.name] == decl):
                 if decl.name not in declared:
@@ -615,14 +678,19 @@ def parse_mln_text(
             )
         if hard:
             body_text = body_text[:-1].rstrip()
-        parser = _Parser(body_text, grammar, source, number, col0)
-        body = parser.formula()
-        if parser.peek().kind != "end":
-            raise parser.fail("a connective or end of line")
+        simple = plain.parse(body_text)
+        if simple is None:
+            parser = _Parser(body_text, grammar, source, number, col0)
+            body = parser.formula()
+            if parser.peek().kind != "end":
+                raise parser.fail("a connective or end of line")
+            atoms = list(atoms_of(body))
+        else:
+            body, atoms = simple
         value = math.inf if hard else (weight if weight is not None else 0.0)
         if value == -math.inf:
             body, value = Not(body), math.inf
-        for a in atoms_of(body):
+        for a in atoms:
             decl_a = declared.get(a.pred)
             if decl_a is None:
                 raise MLNSyntaxError(source, number, 1, "a declared predicate", a.pred)

@@ -5,8 +5,20 @@ import math
 import pytest
 
 from graspaff.mln import MLN, MLNError, MLNEvidenceError, MLNSyntaxError, read_databases
-from graspaff.mln.logic import And, Atom, Const, Equal, Exists, Iff, Implies, Not, Or, Var
-from graspaff.mln.syntax import parse_formula, parse_weight
+from graspaff.mln.logic import (
+    And,
+    Atom,
+    Const,
+    Equal,
+    Exists,
+    Iff,
+    Implies,
+    Not,
+    Or,
+    Var,
+    atoms_of,
+)
+from graspaff.mln.syntax import _PlainConjunctions, parse_formula, parse_weight
 
 PREDS = "p(dom)\nq(dom, dom)\nr(dom, val!)\ns(dom, val?)\n"
 
@@ -179,3 +191,62 @@ def test_authors_files_parse(data_dir) -> None:  # type: ignore[no-untyped-def]
     assert len(learnt.formulas) == 14_430
     weights = learnt.weights
     assert ((weights > 0).sum(), (weights < 0).sum(), (weights == 0).sum()) == (201, 4377, 9852)
+
+
+PLAIN_LINES = {
+    "PRAC": [
+        "p(?x)",
+        "!p(?x)",
+        "q(?x, Anna) ^ !q(?x,bob) ^ p( A1 )",
+        "! q(?x,?y)^p(?y)",
+        "v(?x) ^ q(?x, v)",
+    ],
+    "Standard": [
+        "p(x)",
+        "!p(Bob)",
+        "q(x, Anna) ^ !q(x,bob) ^ p( A1 )",
+        "! q(x,y)^p(_y) ^ p(9)",
+        "v(x) ^ q(x, v)",
+    ],
+}
+OTHER_LINES = {
+    "PRAC": ["p(?x) v p(?y)", "EXIST(?x) ^ p(?x)", "p(A.b) ^ p(?x)", "*p(?x) ^ p(+?y)"],
+    "Standard": ["p(x) => p(y)", "EXISTS(x)", "p(a-b) ^ p(x)", "p(?x) ^ p(y)", "p(x) ^ x = B"],
+}
+
+
+@pytest.mark.parametrize("grammar", ["PRAC", "Standard"])
+def test_plain_conjunctions_parse_as_the_general_parser(grammar: str) -> None:
+    plain = _PlainConjunctions(grammar)
+    for text in PLAIN_LINES[grammar]:
+        parsed = plain.parse(text)
+        assert parsed is not None, text
+        assert parsed[0] == parse_formula(text, grammar), text
+        assert parsed[1] == list(atoms_of(parsed[0]))
+    for text in OTHER_LINES[grammar]:
+        assert plain.parse(text) is None, text
+
+
+def test_mln_file_of_plain_and_other_lines() -> None:
+    text = PREDS + "\n".join(
+        [
+            "logx(0.5) p(?x) ^ !q(?x, A)",
+            "1.5 q(?x, ?y) v p(?x)",
+            "logx(0.5) !p(B)",
+            "p(?x) ^ q(?x, ?y).",
+            "-inf p(A) ^ p(B)",
+        ]
+    )
+    formulas = MLN.from_text(text).formulas
+    assert [f.body for f in formulas] == [
+        parse_formula("p(?x) ^ !q(?x, A)"),
+        parse_formula("q(?x, ?y) v p(?x)"),
+        parse_formula("!p(B)"),
+        parse_formula("p(?x) ^ q(?x, ?y)"),
+        Not(parse_formula("p(A) ^ p(B)")),
+    ]
+    assert [f.weight for f in formulas] == [math.log(0.5), 1.5, math.log(0.5), math.inf, math.inf]
+    with pytest.raises(MLNSyntaxError, match=r"<string>:5:1: .*declared predicate"):
+        MLN.from_text(PREDS + "p(?x) ^ t(?x)")
+    with pytest.raises(MLNSyntaxError, match=r"<string>:5:1: .*2 arguments for q"):
+        MLN.from_text(PREDS + "p(?x) ^ q(?x)")

@@ -18,6 +18,7 @@ import pytest
 from graspaff.mln import MLN, Database, compile_mln, infer, read_databases
 from graspaff.mln.cli import main
 from graspaff.mln.infer.driver import MLNMixingWarning, split_rhat
+from graspaff.mln.infer.kernels import MCSATKernel
 
 from .test_inference import QUERIES, evidence, random_mln
 
@@ -176,3 +177,29 @@ def test_cli_json_carries_diagnostics(tmp_path: Path, capsys: pytest.CaptureFixt
     diag = out["diagnostics"]
     assert diag["method"] == "mcsat" and diag["samples"] == 200 and diag["mixed"] is True
     assert set(diag["rhat"]) == set(out["results"])
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_slice_tables_draw_as_the_direct_slice_sweep(seed: int) -> None:
+    model = compile_mln(random_mln(np.random.default_rng(seed)), databases=[evidence()])
+    qs = model.queries(QUERIES)
+    _, groups = model._groups(model._check(evidence())[:1], qs, False)
+    kernel = MCSATKernel(groups[0][1])
+    assert kernel.slice_tables is not None
+    assert any(t is not None for t in kernel.slice_tables)
+    rng = np.random.default_rng(seed)
+    world = kernel.init(rng, 64)
+    for _ in range(5):
+        world, _ = kernel.step(world, rng)
+        truth = kernel.pattern_truth(world)
+        coin = rng.random(truth.shape) < kernel.keep_prob[None]
+        need_true = kernel.hard[None] | (coin & truth & kernel.positive[None])
+        need_false = coin & ~truth & kernel.negative[None]
+        sweeper = kernel.sweeper
+        direct = sweeper.slice_sweep(world.copy(), np.random.default_rng(7), need_true, need_false)
+        looked_up = sweeper.slice_sweep(
+            world.copy(), np.random.default_rng(7), need_true, need_false, kernel.slice_tables
+        )
+        np.testing.assert_array_equal(looked_up, direct)
+        after = kernel.pattern_truth(looked_up)
+        assert not ((need_true & ~after) | (need_false & after)).any()

@@ -136,6 +136,19 @@ class _Table:
 
 
 @dataclass(frozen=True)
+class _SliceTable:
+    """A colour's uniform slice draws indexed by the blocks' blanket states and the kept
+    constraints of their pairs (two bits a pair: kept true, kept false)."""
+
+    blanket: IntArray  # [M, B] blanket atoms of each block (pad: scratch column, always false)
+    pairs: IntArray  # [M, Q] the pairs' formulas (pad: -1, a column never kept)
+    powers: IntArray  # [B] 2**j
+    pair_powers: IntArray  # [Q] 4**j * 2**B
+    cdf: FloatArray  # [M, 2**(B + 2Q), K] cumulative uniform distribution over allowed states
+    stuck: BoolArray  # [M, 2**(B + 2Q)] no state allowed (never met from a world in the slice)
+
+
+@dataclass(frozen=True)
 class _Colour:
     """Blocks updated together and their (formula, block) pairs."""
 
@@ -259,11 +272,7 @@ class _Sweeper:
         out: list[_Table | None] = []
         h = self.h
         for col in self.colours:
-            blankets = []
-            for m in range(len(col.atoms)):
-                pairs = col.incidence[m] > 0
-                lits = col.lits[pairs][col.outside[pairs]]
-                blankets.append(sorted({int(a) for a in lits.ravel() if a < h}))
+            blankets = self.blankets(col)
             bits = max((len(b) for b in blankets), default=0)
             n_cfg = 2**bits
             k = col.states.shape[1]
@@ -290,6 +299,61 @@ class _Sweeper:
                 cond[m] = prob @ col.state_values[m]
             powers = np.left_shift(1, np.arange(blanket.shape[1]))
             out.append(_Table(blanket, powers, cdf, cond))
+        return out
+
+    def blankets(self, col: _Colour) -> list[list[int]]:
+        """The hidden atoms outside each block of ``col`` that its pairs' formulas read."""
+        out = []
+        for m in range(len(col.atoms)):
+            pairs = col.incidence[m] > 0
+            lits = col.lits[pairs][col.outside[pairs]]
+            out.append(sorted({int(a) for a in lits.ravel() if a < self.h}))
+        return out
+
+    def slice_tables(self) -> list[_SliceTable | None]:
+        """Per colour, the allowed states of its blocks for every blanket state and every choice
+        of kept constraints (when that takes at most :data:`TABLE_BITS` bits and the tables
+        :data:`TABLE_LIMIT` entries), so that a slice sweep is lookups."""
+        out: list[_SliceTable | None] = []
+        h = self.h
+        for col in self.colours:
+            blankets = self.blankets(col)
+            pairs = [np.flatnonzero(col.incidence[m] > 0) for m in range(len(col.atoms))]
+            n_b = max((len(b) for b in blankets), default=0)
+            n_q = max((len(q) for q in pairs), default=0)
+            bits = n_b + 2 * n_q
+            k = col.states.shape[1]
+            if bits > TABLE_BITS or len(col.atoms) * 2**bits * k > TABLE_LIMIT:
+                out.append(None)
+                continue
+            blanket = np.full((len(col.atoms), max(n_b, 1)), h + 2, dtype=np.int64)
+            pair_formula = np.full((len(col.atoms), max(n_q, 1)), -1, dtype=np.int64)
+            config = (np.arange(2**n_b)[:, None] >> np.arange(max(n_b, 1))[None, :]) & 1 == 1
+            index = np.arange(2**bits)
+            codes = (index[:, None] >> (n_b + 2 * np.arange(max(n_q, 1)))[None, :]) & 3
+            cdf = np.zeros((len(col.atoms), 2**bits, k))
+            stuck = np.zeros((len(col.atoms), 2**bits), dtype=bool)
+            for m, atoms in enumerate(blankets):
+                blanket[m, : len(atoms)] = atoms
+                pair_formula[m, : len(pairs[m])] = col.pattern[pairs[m]]
+                world = np.zeros((2**n_b, h + 3), dtype=bool)
+                world[:, h + 1] = True
+                world[:, blanket[m]] = config
+                world[:, h + 2] = False
+                outside_bits = ((world[:, col.lits] == col.signs) & col.outside).any(-1) @ col.bits
+                truth = (outside_bits[:, :, None] | col.inside_bits[None]) == col.full[None]
+                # [2**bits, Q, K]: truth of each of the block's pairs under each state
+                rows = truth[index % 2**n_b][:, pairs[m]]
+                code = codes[:, : len(pairs[m]), None]
+                broken = ((code == 1) & ~rows) | ((code == 2) & rows)
+                allowed = ~broken.any(1) & ~col.invalid[m][None]
+                cum = np.cumsum(allowed, axis=-1, dtype=float)
+                total = cum[:, -1:]
+                stuck[m] = total[:, 0] == 0
+                cdf[m] = cum / np.where(total > 0, total, 1.0)
+            powers = np.left_shift(1, np.arange(blanket.shape[1]))
+            pair_powers = np.left_shift(1, n_b + 2 * np.arange(pair_formula.shape[1]))
+            out.append(_SliceTable(blanket, pair_formula, powers, pair_powers, cdf, stuck))
         return out
 
     def sweep(
@@ -339,6 +403,59 @@ class _Sweeper:
             cond = ((prob / cum[..., -1:])[:, :, None, :] @ col.state_values)[:, :, 0]
             atom_probs[:, col.atoms] = np.where(stuck[..., None], current, cond)
         return world, atom_probs[:, : self.h]
+
+    def slice_sweep(
+        self,
+        world: BoolArray,
+        rng: np.random.Generator,
+        need_true: BoolArray,
+        need_false: BoolArray,
+        tables: list[_SliceTable | None] | None = None,
+    ) -> BoolArray:
+        """Draw every block uniformly among its states that keep every constraint
+        (``need_true`` and ``need_false``, ``[chains, U]``, as in :meth:`sweep`), in place in
+        ``world``: the same draws as :meth:`sweep` with no weights and an infinite penalty, without
+        the conditional probabilities.  ``tables`` (from :meth:`slice_tables`) replace that
+        computation by lookups where a colour has one."""
+        chains = world.shape[0]
+        code: IntArray | None = None
+        for c, col in enumerate(self.colours):
+            rows = np.arange(len(col.atoms))[None]
+            u = rng.random((chains, len(col.atoms), 1))
+            table = tables[c] if tables is not None else None
+            if table is not None:
+                if code is None:
+                    # 1: kept true, 2: kept false; the last column (pad) is never kept
+                    code = np.zeros((chains, need_true.shape[1] + 1), dtype=np.int64)
+                    code[:, :-1] = need_true + 2 * need_false
+                idx = (
+                    world[:, table.blanket] @ table.powers
+                    + code[:, table.pairs] @ table.pair_powers
+                )
+                cum = table.cdf[rows, idx]
+                draw = np.minimum((cum <= u).sum(-1), col.states.shape[1] - 1)
+                new = col.states[rows, draw]
+                world[:, col.atoms] = np.where(
+                    table.stuck[rows, idx][..., None], world[:, col.atoms], new
+                )
+                world[:, self.h + 2] = False
+                continue
+            outside_bits = ((world[:, col.lits] == col.signs) & col.outside).any(-1) @ col.bits
+            truth = (outside_bits[:, :, None] | col.inside_bits[None]) == col.full[None]
+            wanted = need_true[:, col.pattern]
+            kept = wanted | need_false[:, col.pattern]
+            broken = (truth != wanted[:, :, None]) & kept[:, :, None]  # [chains, P, K]
+            n_broken = col.incidence @ broken  # [chains, M, K]
+            allowed = n_broken == 0
+            if col.padded:
+                allowed &= ~col.invalid[None]
+            cum = np.cumsum(allowed, axis=-1)
+            total = cum[..., -1:]
+            draw = np.minimum((cum <= u * total).sum(-1), col.states.shape[1] - 1)
+            new = col.states[rows, draw]
+            world[:, col.atoms] = np.where(total == 0, world[:, col.atoms], new)
+            world[:, self.h + 2] = False
+        return world
 
 
 class _BlockKernel:
@@ -430,6 +547,7 @@ class MCSATKernel(_BlockKernel):
         self.sweeps = sweeps
         self.gibbs_sweeps = gibbs_sweeps
         self.tables = self.sweeper.tables(self.soft, self.hard) if gibbs_sweeps else None
+        self.slice_tables = self.sweeper.slice_tables() if gibbs_sweeps else None
 
     def step(self, state: BoolArray, rng: np.random.Generator) -> tuple[BoolArray, FloatArray]:
         world = state.copy()
@@ -439,7 +557,12 @@ class MCSATKernel(_BlockKernel):
         need_false = coin & ~truth & self.negative[None]
         probs = np.zeros((world.shape[0], self.h))
         for _ in range(self.sweeps):
-            world, probs = self.sweeper.sweep(world, rng, None, need_true, need_false)
+            if self.gibbs_sweeps:
+                world = self.sweeper.slice_sweep(
+                    world, rng, need_true, need_false, tables=self.slice_tables
+                )
+            else:
+                world, probs = self.sweeper.sweep(world, rng, None, need_true, need_false)
         for _ in range(self.gibbs_sweeps):
             world, probs = self.sweeper.sweep(
                 world, rng, self.soft, self.hard, None, tables=self.tables

@@ -116,20 +116,25 @@ def run_chains(
     half = samples // 2
     n_q = indicator_atoms.shape[0]
     halves = np.zeros((2, chains, n_q))
-    total = np.zeros(n_q)
+    middle = np.zeros((chains, n_q))  # the middle state of an odd number of samples
+    p_true = np.zeros((chains, n_q))
     for i in range(samples):
         state, atom_probs = kernel.step(state, rng)
         hit = (state[:, indicator_atoms] == indicator_signs).all(-1)
         if hidden:
-            p_true = atom_probs[:, rb_atoms]
-            value = np.where(single, np.where(rb_signs, p_true, 1.0 - p_true), hit)
-        else:
-            value = hit.astype(float)
-        total += value.sum(0)
+            p_true += atom_probs[:, rb_atoms]
         if i < half:
             halves[0] += hit
         elif i >= samples - half:
             halves[1] += hit
+        else:
+            middle += hit
+    hits = (halves[0] + halves[1] + middle).sum(0)
+    if hidden:
+        p_sum = p_true.sum(0)
+        total = np.where(single, np.where(rb_signs, p_sum, samples * chains - p_sum), hits)
+    else:
+        total = hits
     probs = total / (samples * chains)
     rhat = split_rhat(halves[0] / max(half, 1), halves[1] / max(half, 1), half)
     return SampleResult(probs, rhat, samples, chains)

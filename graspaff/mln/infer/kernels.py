@@ -340,10 +340,12 @@ class _Sweeper:
                 world[:, h + 1] = True
                 world[:, blanket[m]] = config
                 world[:, h + 2] = False
-                outside_bits = ((world[:, col.lits] == col.signs) & col.outside).any(-1) @ col.bits
-                truth = (outside_bits[:, :, None] | col.inside_bits[None]) == col.full[None]
+                q = pairs[m]
+                lits = world[:, col.lits[q]] == col.signs[q]
+                outside_bits = (lits & col.outside[q]).any(-1) @ col.bits
+                truth = (outside_bits[:, :, None] | col.inside_bits[q][None]) == col.full[q][None]
                 # [2**bits, Q, K]: truth of each of the block's pairs under each state
-                rows = truth[index % 2**n_b][:, pairs[m]]
+                rows = truth[index % 2**n_b]
                 code = codes[:, : len(pairs[m]), None]
                 broken = ((code == 1) & ~rows) | ((code == 2) & rows)
                 allowed = ~broken.any(1) & ~col.invalid[m][None]

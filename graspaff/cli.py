@@ -14,7 +14,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 from rich.console import Console
 
-from graspaff.config import check_values, store_configs, with_defaults
+from graspaff.config import GraspaffConfig, check_values, store_configs, with_defaults
 from graspaff.plugins import load_registries
 from graspaff.registry import ConfigError, GraspaffError, Registries, RunContext
 
@@ -80,6 +80,39 @@ def check_overrides(overrides: Sequence[str], registries: Registries) -> None:
                 )
 
 
+def help_text(registries: Registries) -> str:
+    """``graspaff --help``: usage, and every config group with its implementations (the
+    default marked ``*``), read from the registries (Hydra's own help: ``--hydra-help``)."""
+    chosen = default_choices()
+    chosen.setdefault("send", [str(GraspaffConfig().sim.get("send", "sapien"))])
+    lines = [
+        "graspaff: robot grasp-affordance reasoning (Algorithm 1 of Ardón et al. 2019).",
+        "",
+        "usage: graspaff [GROUP=NAME ...] [+reasoner=NAME] [+scene=NAME] [KEY=VALUE ...]",
+        "       graspaff -m GROUP=A,B ...   (a sweep; results combined at the end)",
+        "       graspaff --cfg job          (the composed config)",
+        "",
+        "groups (* the default; reasoner and scene are chosen with +):",
+    ]
+    for kind in sorted(registries.kinds):
+        key = "sim.send" if kind == "send" else kind
+        names = [
+            name + ("*" if name in chosen.get(kind, []) else "")
+            for name in registries[kind].names()
+        ]
+        lines.append(f"  {key}: {', '.join(names) or '(none installed)'}")
+    for group in ("features", "experiment"):  # the YAML groups of conf/
+        names = sorted(p.stem for p in (config_dir() / group).glob("*.yaml"))
+        names = [n + ("*" if n in chosen.get(group, []) else "") for n in names]
+        lines.append(f"  {group}: {', '.join(names)}")
+    lines += [
+        "",
+        "settings: docs/configs.md lists every key; `graspaff task=list` describes the tasks;",
+        "Hydra's own options: graspaff --hydra-help",
+    ]
+    return "\n".join(lines)
+
+
 def job(cfg: DictConfig) -> None:
     """One Hydra job.  It builds its registries and console itself, so a launcher that ships
     jobs to other processes (submitit) has nothing unpicklable to carry."""
@@ -95,6 +128,9 @@ def main() -> None:
     """Entry point of the ``graspaff`` console script."""
     try:
         registries = load_registries()
+        if "--help" in sys.argv[1:] or "-h" in sys.argv[1:]:
+            print(help_text(registries))
+            return
         store_configs(registries)
         check_overrides(sys.argv[1:], registries)
     except GraspaffError as exc:

@@ -21,6 +21,17 @@ def test_list_task_shows_builtins(tmp_path: Path) -> None:
     assert "best" in done.stdout and "builtin" in done.stdout
 
 
+def test_help_lists_every_group_with_its_default() -> None:
+    from graspaff.cli import help_text
+    from graspaff.plugins import load_registries
+
+    text = help_text(load_registries())
+    assert "usage: graspaff" in text
+    assert "  select: best*" in text and "  reasoner: " in text and "mln*" in text
+    assert "  features: all_location*, categorical, visual" in text
+    assert "experiment: " in text and "--hydra-help" in text
+
+
 def test_typo_in_a_root_key_fails_at_once(tmp_path: Path) -> None:
     done = graspaff("task=list", "objet=mug", cwd=tmp_path)
     assert done.returncode != 0

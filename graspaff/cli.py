@@ -113,10 +113,17 @@ def help_text(registries: Registries) -> str:
     return "\n".join(lines)
 
 
+def wide_console() -> Console:
+    """A console for tables: the terminal's width, or 200 columns when the output goes to a
+    log or a file (tables wrap in a terminal and are never cut in a log)."""
+    console = Console()
+    return console if console.is_terminal else Console(width=200)
+
+
 def job(cfg: DictConfig) -> None:
     """One Hydra job.  It builds its registries and console itself, so a launcher that ships
     jobs to other processes (submitit) has nothing unpicklable to carry."""
-    console = Console()
+    console = wide_console()
     try:
         run_task(cfg, load_registries(), Path(HydraConfig.get().runtime.output_dir), console)
     except GraspaffError as exc:

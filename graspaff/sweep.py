@@ -116,9 +116,9 @@ def to_markdown(table: Mapping[str, Any]) -> str:
 
 def to_rich(table: Mapping[str, Any]) -> Table:
     out = Table(title="zero-shot ROC AUC (mean ± std over seeds)")
-    out.add_column("reasoner")
+    out.add_column("reasoner", overflow="fold")
     for f in table["features"]:
-        out.add_column(f, justify="right")
+        out.add_column(f, justify="right", overflow="fold")
     for r in table["reasoners"]:
         cells = []
         for f in table["features"]:
@@ -207,9 +207,9 @@ def trials_to_rich(table: Mapping[str, Any]) -> Table:
     from graspaff.metrics import SHAPE_CONTEXTS
 
     out = Table(title="Table II sweep: avg % (detection %) per shape context")
-    out.add_column("reasoner/features")
+    out.add_column("reasoner/features", overflow="fold")
     for c in (*SHAPE_CONTEXTS, "overall"):
-        out.add_column(c, justify="right")
+        out.add_column(c, justify="right", overflow="fold")
     for label, row in table["rows"].items():
         cells = []
         for c in (*SHAPE_CONTEXTS, "overall"):
@@ -305,9 +305,9 @@ def write_combined_detection(
     write_atomic(sweep_dir / "combined_detection.md", markdown)
     if console is not None:
         out = Table(title="task detection (true labels): expected / acceptable / pair %")
-        out.add_column("reasoner/features")
+        out.add_column("reasoner/features", overflow="fold")
         for protocol in ("zero-shot", "seen"):
-            out.add_column(protocol, justify="right")
+            out.add_column(protocol, justify="right", overflow="fold")
         for label, row in table["rows"].items():
             cells = [
                 " / ".join(f"{row[p][m]:.1f}" for m in DETECTION_COLUMNS) if p in row else "—"
@@ -330,6 +330,7 @@ class CombineResults(Callback):
             return
         if sweep_dir.is_dir():
             console = Console()
+            console = console if console.is_terminal else Console(width=200)
             write_combined(sweep_dir, console)
             write_combined_trials(sweep_dir, console)
             write_combined_detection(sweep_dir, console)

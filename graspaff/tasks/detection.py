@@ -249,7 +249,7 @@ def table(result: Mapping[str, Any]) -> Table:
         f"({result['perception']} labels)"
     )
     for column in ("protocol", "context", "expected %", "acceptable %", "pair %", "n"):
-        t.add_column(column, justify="right")
+        t.add_column(column, justify="right", overflow="fold")
     for protocol in (*PROTOCOLS, "ceiling"):
         if protocol not in result:
             continue

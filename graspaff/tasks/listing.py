@@ -23,7 +23,7 @@ class ListTask:
     def __call__(self, cfg: DictConfig, ctx: RunContext) -> dict[str, Any]:
         table = Table(title="graspaff implementations")
         for column in ("kind", "name", "plugin"):
-            table.add_column(column)
+            table.add_column(column, overflow="fold")
         listing: dict[str, list[str]] = {}
         for kind, registry in ctx.registries.kinds.items():
             listing[kind] = registry.names()

@@ -105,16 +105,18 @@ class PipelineTask:
         )
         if record["labels"]:
             labels = Table(title="imageToLabels")
-            labels.add_column("attribute")
-            labels.add_column("value")
-            labels.add_column("score", justify="right")
+            labels.add_column("attribute", overflow="fold")
+            labels.add_column("value", overflow="fold")
+            labels.add_column("score", justify="right", overflow="fold")
             for attribute, entry in record["labels"].items():
                 labels.add_row(attribute, entry["value"], f"{entry['scores'][entry['value']]:.2f}")
             console.print(labels)
         if outcome.ga_r is not None:
             table = Table(title="GA_r: most probable (affordance, region)")
             for column in ("affordance", "region", "p"):
-                table.add_column(column, justify="right" if column == "p" else "left")
+                table.add_column(
+                    column, justify="right" if column == "p" else "left", overflow="fold"
+                )
             for affordance, region, p in outcome.ga_r.ranked()[: self.config.top]:
                 table.add_row(affordance, str(region), f"{p:.3f}")
             console.print(table)

@@ -145,7 +145,7 @@ class QueryTask:
             ("P(a, r)", "right"),
             ("P(a)", "right"),
         ):
-            table.add_column(column, justify=justify)  # type: ignore[arg-type]
+            table.add_column(column, justify=justify, overflow="fold")  # type: ignore[arg-type]
         marginals = result["affordances"]
         for i, row in enumerate(result["ranked"], start=1):
             table.add_row(
@@ -160,8 +160,8 @@ class QueryTask:
             console.print(f"not in the feature set, ignored: {', '.join(result['ignored'])}")
         if result["explanation"]:
             why = Table(title="explanation: formulas that contributed most")
-            why.add_column("contribution", justify="right")
-            why.add_column("formula")
+            why.add_column("contribution", justify="right", overflow="fold")
+            why.add_column("formula", overflow="fold")
             for item in result["explanation"]:
                 why.add_row(f"{item['contribution']:+.3f}", item["formula"])
             console.print(why)

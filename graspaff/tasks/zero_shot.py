@@ -230,7 +230,7 @@ class ZeroShotTask:
             f"({result['dataset']})"
         )
         for column in ("seed", "AUC", "train", "test", "affordances", "fit s"):
-            table.add_column(column, justify="right")
+            table.add_column(column, justify="right", overflow="fold")
         for r in records:
             table.add_row(
                 str(r["seed"]),

@@ -220,7 +220,7 @@ def to_rich(table: Mapping[str, Any], title: str = "Table II (simulated)") -> Ta
     out = Table(title=title)
     columns = ("context", "n", "detect. %", "(paper)", "grasp %", "avg %", "(paper)")
     for col in (*columns, "grasp all %", "accept. %", "pair %", "d_h"):
-        out.add_column(col, justify="left" if col == "context" else "right")
+        out.add_column(col, justify="left" if col == "context" else "right", overflow="fold")
     for ctx, s in rows(table):
         out.add_row(
             ctx,
@@ -245,10 +245,10 @@ def compare_rich(table: Mapping[str, Any]) -> Table | None:
     if not compare:
         return None
     out = Table(title="same labels, other KBs: detection % / d_h")
-    out.add_column("context")
-    out.add_column(str(table.get("reasoner", "run")), justify="right")
+    out.add_column("context", overflow="fold")
+    out.add_column(str(table.get("reasoner", "run")), justify="right", overflow="fold")
     for name in compare:
-        out.add_column(name, justify="right")
+        out.add_column(name, justify="right", overflow="fold")
     for ctx, s in rows(table):
         cells = [f"{_pct(s['detection'])} / {_dh(s['d_h'])}"]
         for name in compare:

@@ -105,6 +105,21 @@ def build_stages(cfg: DictConfig, registries: Registries, output_dir: Path) -> S
     )
 
 
+def robot_and_ik(cfg: DictConfig, registries: Registries) -> tuple[Any, Any]:
+    """The run's robot description and IK solver (None where the config names none: the
+    scene's defaults)."""
+    robot = registries["robot"].build(cfg.robot) if cfg.get("robot") is not None else None
+    ik = registries["ik"].build(cfg.ik) if cfg.get("ik") is not None else None
+    return robot, ik
+
+
+def build_scene(registries: Registries, node: Any, robot: Any, ik: Any) -> Any:
+    """The scene ``node`` names, its static world built with ``robot`` and ``ik``."""
+    scene = registries["scene"].build(node)
+    scene.build(robot=robot, ik=ik)
+    return scene
+
+
 def fit_kb(cfg: DictConfig, registries: Registries) -> tuple[SemanticRelation, str, int]:
     """The run's reasoner fitted on the run's worlds: the KB, where its worlds came from, and
     how many it learned from."""

@@ -21,7 +21,14 @@ from rich.table import Table
 from graspaff.config import tries_config
 from graspaff.data import write_atomic
 from graspaff.figures import scene_figure
-from graspaff.pipeline import Outcome, build_stages, fit_kb, run_algorithm1
+from graspaff.pipeline import (
+    Outcome,
+    build_scene,
+    build_stages,
+    fit_kb,
+    robot_and_ik,
+    run_algorithm1,
+)
 from graspaff.registry import RunContext
 
 
@@ -60,10 +67,7 @@ class PipelineTask:
             timings["fit_kb"] = time.perf_counter() - t0
             on_stage(f"building scene {cfg.scene.name}")
             t0 = time.perf_counter()
-            scene = reg["scene"].build(cfg.scene)
-            robot = reg["robot"].build(cfg.robot) if cfg.robot is not None else None
-            ik = reg["ik"].build(cfg.ik) if cfg.ik is not None else None
-            scene.build(robot=robot, ik=ik)
+            scene = build_scene(reg, cfg.scene, *robot_and_ik(cfg, reg))
             env = scene.initialize(int(cfg.seed), cfg.object)
             timings["scene"] = time.perf_counter() - t0
             outcome = run_algorithm1(env, stages, kb, cfg.affordance, on_stage, tries_config(cfg))

@@ -39,7 +39,14 @@ from graspaff.data import uses_embedded as data_uses_embedded
 from graspaff.figures import scene_figure
 from graspaff.hookspecs import SemanticRelation
 from graspaff.metrics import MISSING, bbox_diagonal, mesh_region_points, normalised_hausdorff
-from graspaff.pipeline import Outcome, Stages, build_stages, run_algorithm1
+from graspaff.pipeline import (
+    Outcome,
+    Stages,
+    build_scene,
+    build_stages,
+    robot_and_ik,
+    run_algorithm1,
+)
 from graspaff.registry import ConfigError, Registries
 from graspaff.trials.plan import TrialSpec, shape_context
 from graspaff.trials.store import RECORD_VERSION, TrialStore
@@ -429,16 +436,13 @@ def run_unit(
     fit_s = time.perf_counter() - t0
     store = TrialStore(Path(unit.trials_dir), unit.fingerprint)
     figure_dir = Path(unit.trials_dir) if cfg.trials.figures else None
-    robot = registries["robot"].build(cfg.robot) if cfg.robot is not None else None
-    ik = registries["ik"].build(cfg.ik) if cfg.ik is not None else None
+    robot, ik = robot_and_ik(cfg, registries)
     scenes: dict[str, Any] = {}
     records: list[dict[str, Any]] = []
     for spec in unit.specs:
         if spec.scene not in scenes:
             t1 = time.perf_counter()
-            scene = registries["scene"].build({"name": spec.scene})
-            scene.build(robot=robot, ik=ik)
-            scenes[spec.scene] = scene
+            scenes[spec.scene] = build_scene(registries, {"name": spec.scene}, robot, ik)
             fit_s += time.perf_counter() - t1
         record = run_trial(spec, scenes[spec.scene], stages, kb, compare, cfg, figure_dir)
         record["kb"] = {

@@ -20,7 +20,7 @@ import numpy as np
 
 from graspaff.data import write_atomic
 from graspaff.figures import REGION_COLOURS, region_colour_255
-from graspaff.pipeline import send_node
+from graspaff.pipeline import build_scene, robot_and_ik, send_node
 from graspaff.registry import RunContext
 from graspaff.types import NoResult
 from graspaff_sapien.trials import grasp_region
@@ -65,14 +65,12 @@ def run_episode(
     send_name = send_cfg["name"]
     send = regs["send"].build(send_cfg)
     scene_name = str(cfg.scene.name)
-    scene = regs["scene"].build(cfg.scene)
-    robot_spec = regs["robot"].build(cfg.robot or "pr2")
-    ik = regs["ik"].build(cfg.ik or "placo")
+    robot_spec, ik = robot_and_ik(cfg, regs)
     seed = int(cfg.seed)
     object_name = cfg.object
     region = cfg.region
     t0 = time.perf_counter()
-    scene.build(robot=robot_spec, ik=ik)
+    scene = build_scene(regs, cfg.scene, robot_spec, ik)
     t_build = time.perf_counter() - t0
     t0 = time.perf_counter()
     env = scene.initialize(seed, object_name, None if region is None else int(region))
@@ -101,7 +99,7 @@ def run_episode(
     episode = {
         "object": env.model.name,
         "scene": scene_name,
-        "robot": robot_spec.name,
+        "robot": env.world.spec.name,
         "region": int(region),
         "region_name": env.model.cls.regions[int(region)],
         "seed": seed,

@@ -287,8 +287,11 @@ def run_algorithm1(
         region, on_region = selection.region, 0
         while executed < tries.max and on_region < tries.per_region:
             patch = found.regions.get(region)
-            if patch is None:
+            if patch is None:  # looking again, the regions stage no longer finds it
                 out.failure = NoResult("regionsFromCloud", "region lost", f"region {region}")
+                out.tries.append(
+                    {"region": region, "stage": out.failure.stage, "reason": "region lost"}
+                )
                 break
             scene = GraspScene(found, gripper)
             value = timed("extractGraspPose", stages.grasp_pose, patch, seen, scene)

@@ -37,6 +37,8 @@ BAD = [
     (["seed=-1"], r"seed=-1: expected a seed of 0 or more"),
     (["seeds=[0,-2]"], r"seeds=\[0, -2\]"),
     (["region=99"], r"region=99: expected one of \[1, 2, 3\] or null"),
+    (["tries.max=0"], r"tries.max=0: expected a whole number of at least 1"),
+    (["tries.per_region=0"], r"tries.per_region=0: expected a whole number of at least 1"),
     (["affordance=to_fly"], r"affordance='to_fly': expected one of \['to_clean'"),
     (["features.attributes=[colour]"], r"features.attributes=\['colour'\].*unknown: \['colour'\]"),
     (["features.attributes=[]"], r"features.attributes=\[\]: expected distinct attributes"),

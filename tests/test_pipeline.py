@@ -271,3 +271,23 @@ def test_a_stage_that_raises_fails_its_run_unless_strict() -> None:
     assert out.failure == NoResult("regionsFromCloud", "internal error", "ValueError: bad depth")
     with pytest.raises(ValueError, match="bad depth"):
         run_algorithm1(Env(), raising, KB(), strict=True)
+
+
+def test_a_region_not_found_again_is_recorded_and_the_next_region_tried() -> None:
+    first = Regions({1: Region(1, np.zeros((5, 3))), 2: Region(2, np.ones((5, 3)))})
+    later = Regions({1: Region(1, np.zeros((5, 3)))})
+    seen = iter([first, later, later])
+    stages = Stages(
+        perception=lambda frame: Labels.certain({"shape": "cylinder"}),
+        regions=lambda frame: next(seen),
+        select=BestRegion(BestConfig()),
+        grasp_pose=lambda region, frame, scene: [_turned(float(region.label), 0.0)],
+        send=Sender(failures=1),
+    )
+    out = run_strict(Env(), stages, KB())
+    assert [(t["region"], t["reason"]) for t in out.tries] == [
+        (2, "missed"),
+        (2, "region lost"),
+        (1, "ok"),
+    ]
+    assert out.success and out.selection is not None and out.selection.region == 1

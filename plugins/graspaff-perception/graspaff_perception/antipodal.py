@@ -46,7 +46,7 @@ from graspaff.types import (
     Region,
     Regions,
 )
-from graspaff_perception.geometry import finite_points, percentile
+from graspaff_perception.geometry import estimate_normals, finite_points, percentile
 
 STAGE = "extractGraspPose"
 
@@ -159,7 +159,7 @@ def observed_surface(
             len(points), config.max_surface_points, replace=False
         )
         points, labels = points[keep], labels[keep]
-    normals = surface_normals(points, camera, config.normal_neighbours)
+    normals = estimate_normals(points, config.normal_neighbours, viewpoint=camera)
     support = regions.support_z
     if support is None or config.skirt_cell_m <= 0:
         return SurfaceContext(points, labels, normals)
@@ -256,19 +256,6 @@ def height_labels(
     other = inside.any(axis=1) & ~own
     out[other] = names[np.argmin(gap[other], axis=1)]
     return out
-
-
-def surface_normals(points: FloatArray, camera: FloatArray, k: int) -> FloatArray:
-    """Unit normals of the planes through each point's ``k`` nearest neighbours, turned towards
-    the camera (the side of an observed surface that faces out)."""
-    k = min(k, len(points))
-    _, nb = cKDTree(points).query(points, k=k)
-    local = points[nb] - points[nb].mean(axis=1, keepdims=True)
-    _, vecs = np.linalg.eigh(np.einsum("nki,nkj->nij", local, local))
-    normals = vecs[:, :, 0]
-    flip = np.einsum("ni,ni->n", normals, camera - points) < 0
-    normals[flip] *= -1.0
-    return np.asarray(normals, dtype=np.float64)
 
 
 def set_back(pose: GripperPose, patch: FloatArray, band_m: float) -> GripperPose:

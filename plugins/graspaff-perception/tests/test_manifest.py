@@ -54,3 +54,11 @@ def test_a_folder_without_a_manifest_is_read_as_it_is(tmp_path: Path) -> None:
         "graspaff task=train_perception"
     )
     assert written.name == MANIFEST
+
+
+@pytest.mark.parametrize("text", ["{not json", '{"format": 2, "files": {}}', "[]"])
+def test_an_unreadable_manifest_is_refused_naming_it(tmp_path: Path, text: str) -> None:
+    shutil.copy(MODELS / "regions_svm.npz", tmp_path / "regions_svm.npz")
+    (tmp_path / MANIFEST).write_text(text)
+    with pytest.raises(ModelFileError, match=r"MANIFEST\.json"):
+        check_model_file(tmp_path / "regions_svm.npz")

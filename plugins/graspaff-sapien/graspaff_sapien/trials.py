@@ -16,22 +16,13 @@ from typing import Any
 import numpy as np
 
 from graspaff.grasping import GraspPoseParams, grasp_candidates
+from graspaff.pipeline import FINAL_REASONS, same_grasp
 from graspaff.types import ExecutionResult, FloatArray, GripperPose, NoResult
-
-#: failures after which another grasp is not worth trying
-FINAL_REASONS = ("unstable", "invalid_pose")
 
 
 def robot_xy(env: Any) -> FloatArray:
     """Where grasps are approached from (the robot spec's shoulder)."""
     return np.asarray(env.gripper().approach_xy, dtype=float)
-
-
-def _same(a: GripperPose, b: GripperPose) -> bool:
-    close = abs(float(a.rotation[:, 1] @ b.rotation[:, 1])) > np.cos(np.deg2rad(20))
-    same_approach = float(a.approach @ b.approach) > np.cos(np.deg2rad(20))
-    near = float(np.linalg.norm(a.position - b.position)) < 0.02
-    return bool(close and same_approach and near)
 
 
 def grasp_region(
@@ -65,7 +56,7 @@ def grasp_region(
                     False, "invalid_pose", extra={"detail": str(cands), "attempts": []}
                 )
             break
-        fresh = [c for c in cands if not any(_same(c, t) for t in tried)]
+        fresh = [c for c in cands if not any(same_grasp(c, t) for t in tried)]
         if not fresh:
             break
         pose = fresh[0]

@@ -329,8 +329,9 @@ class CombineResults(Callback):
         except Exception:  # no hydra node: not a multirun we can combine
             return
         if sweep_dir.is_dir():
-            console = Console()
-            console = console if console.is_terminal else Console(width=200)
+            from graspaff.cli import wide_console
+
+            console = wide_console()
             write_combined(sweep_dir, console)
             write_combined_trials(sweep_dir, console)
             write_combined_detection(sweep_dir, console)

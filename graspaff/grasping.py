@@ -133,100 +133,184 @@ class _Chord:
     in_region: float  # fraction of the chord's end points in the target region
 
 
-@dataclass(frozen=True)
-class _Strip:
-    """The surface along one closing direction ``d`` through ``c``: each sample's offset along
-    ``d`` (``t``) and across it (``s``), height, label, and, with normals, ``normal . d`` and
-    whether it faces sideways (a face a pad can press on)."""
+def _by_height(ctx: SurfaceContext) -> SurfaceContext:
+    order = np.argsort(ctx.points[:, 2], kind="stable")
+    normals = ctx.normals[order] if ctx.normals is not None else None
+    return SurfaceContext(ctx.points[order], ctx.labels[order], normals)
 
+
+@dataclass(frozen=True)
+class _Spans:
+    """The surface seen along every scanned closing direction, for :func:`_first_chords`.
+
+    ``ctx``'s rows ``rows`` (ordered by height) hold every band; band ``k`` is the run of those
+    rows ``i0[k]:i1[k]``.  The samples (``di``, ``ri``: direction and row, by direction then row)
+    are the rows within reach of the pads in each direction, with their offsets along it
+    (``t``) and across it (``s``).  ``lo``, ``hi`` (direction, band, pad offset): the ends of
+    the chord the pads meet; ``fits``: the chord has at least 4 samples and fits the gripper."""
+
+    rows: slice
+    d: FloatArray
+    i0: np.ndarray
+    i1: np.ndarray
+    di: np.ndarray
+    ri: np.ndarray
     t: FloatArray
     s: FloatArray
-    z: FloatArray
-    labels: np.ndarray
-    n_d: FloatArray | None
-    side: np.ndarray | None
+    lo: FloatArray
+    hi: FloatArray
+    fits: np.ndarray
 
 
-def _strip(
-    ctx: SurfaceContext, c: FloatArray, d: FloatArray, half_width: float, p: GraspPoseParams
-) -> _Strip:
-    """The samples within ``half_width`` of the line through ``c`` along ``d``."""
-    rel = ctx.points - c
-    perp = np.array([-d[1], d[0], 0.0])
-    s = rel @ perp
-    keep = np.abs(s) <= half_width
-    normals = ctx.normals[keep] if ctx.normals is not None else None
-    return _Strip(
-        t=rel[keep] @ d,
-        s=s[keep],
-        z=ctx.points[keep, 2],
-        labels=ctx.labels[keep],
-        n_d=normals @ d if normals is not None else None,
-        side=np.abs(normals[:, 2]) < p.contact_max_tilt if normals is not None else None,
-    )
-
-
-def _strip_chords(
-    st: _Strip,
-    region: int,
+def _spans(
+    ctx: SurfaceContext,
+    c: FloatArray,
+    angles: FloatArray,
     offsets: FloatArray,
-    z_lo: float,
-    z_hi: float,
+    bands: list[tuple[float, float]],
     p: GraspPoseParams,
-) -> list[_Chord | None]:
-    """What the pads meet on ``st`` with their centre at each of ``offsets`` across it, within
-    [z_lo, z_hi] (None where fewer than 4 samples lie under the pads)."""
-    band = np.flatnonzero((st.z >= z_lo) & (st.z <= z_hi))
-    t = st.t[band][:, None]
-    sel = np.abs(st.s[band][:, None] - offsets[None, :]) <= p.pad_half_width_m
-    count = sel.sum(axis=0)
-    lo = np.where(sel, t, np.inf).min(axis=0, initial=np.inf)
-    hi = np.where(sel, t, -np.inf).max(axis=0, initial=-np.inf)
-    at_lo = sel & (t <= lo + 0.0015)
-    at_hi = sel & (t >= hi - 0.0015)
+) -> _Spans | None:
+    """The chords' ends for every direction, band and pad offset at once (None when the bands
+    hold fewer than 4 samples).  The strip across each direction is cut into cells by the
+    pads' edges at every offset and the bands into runs of rows; the ends come from each
+    (direction, run, cell)'s lowest and highest ``t``."""
+    z = ctx.points[:, 2]
+    first = int(np.searchsorted(z, min(b[0] for b in bands), side="left"))
+    last = int(np.searchsorted(z, max(b[1] for b in bands), side="right"))
+    m, n_dir = last - first, len(angles)
+    if m < 4:
+        return None
+    rows = slice(first, last)
+    i0 = np.searchsorted(z[rows], [b[0] for b in bands], side="left")
+    i1 = np.searchsorted(z[rows], [b[1] for b in bands], side="right")
+    edges = np.array(sorted({0, *i0.tolist(), *i1.tolist()} - {m}))
+    n_run = len(edges)
+    run_of_row = np.repeat(np.arange(n_run), np.diff(np.append(edges, m)))
+    rel = ctx.points[rows] - c
+    d = np.column_stack([np.cos(angles), np.sin(angles), np.zeros(n_dir)])
+    perp = np.column_stack([-d[:, 1], d[:, 0], np.zeros(n_dir)])
+    t_all, s_all = d @ rel.T, perp @ rel.T  # (directions, rows)
+    h = p.pad_half_width_m
+    cuts = np.unique(np.concatenate([offsets - h, offsets + h]))
+    mids = np.concatenate([[cuts[0] - 1.0], 0.5 * (cuts[1:] + cuts[:-1]), [cuts[-1] + 1.0]])
+    cover = np.abs(mids[:, None] - offsets[None, :]) <= h  # (cells, offsets)
+    n_cell = len(mids)
+    di, ri = np.nonzero(np.abs(s_all) <= h + np.abs(offsets).max())
+    t, s = t_all[di, ri], s_all[di, ri]
+    key = (di * n_run + run_of_row[ri]) * n_cell + np.searchsorted(cuts, s)
+    order = np.argsort(key, kind="stable")
+    key_s, t_s = key[order], t[order]
+    starts = np.flatnonzero(np.concatenate([[True], key_s[1:] != key_s[:-1]]))
+    cells = n_dir * n_run * n_cell
+    cell_min, cell_max, cell_n = np.full(cells, np.inf), np.full(cells, -np.inf), np.zeros(cells)
+    cell_min[key_s[starts]] = np.minimum.reduceat(t_s, starts)
+    cell_max[key_s[starts]] = np.maximum.reduceat(t_s, starts)
+    cell_n[key_s[starts]] = np.diff(np.append(starts, len(key_s)))
+    shape = (n_dir, n_run, n_cell, 1)
+    run_lo = np.where(cover, cell_min.reshape(shape), np.inf).min(axis=2)  # (dir, run, offset)
+    run_hi = np.where(cover, cell_max.reshape(shape), -np.inf).max(axis=2)
+    run_n = cell_n.reshape(shape[:3]) @ cover
+    run, run0, run1 = np.arange(n_run), np.searchsorted(edges, i0), np.searchsorted(edges, i1)
+    in_band = (run >= run0[:, None]) & (run < run1[:, None])
+    inside = in_band[None, :, :, None]  # (1, band, run, 1)
+    lo = np.where(inside, run_lo[:, None], np.inf).min(axis=2)  # (dir, band, offset)
+    hi = np.where(inside, run_hi[:, None], -np.inf).max(axis=2)
+    count = np.where(inside, run_n[:, None], 0.0).sum(axis=2)
+    fits = (count >= 4) & (hi - lo <= p.max_width_m)
+    return _Spans(rows, d, i0, i1, di, ri, t, s, lo, hi, fits)
+
+
+def _first_chords(
+    ctx: SurfaceContext,
+    c: FloatArray,
+    angles: FloatArray,
+    offsets: FloatArray,
+    bands: list[tuple[float, float]],
+    region: int,
+    p: GraspPoseParams,
+) -> list[tuple[_Chord, int, int] | None]:
+    """For each horizontal closing direction at ``angles`` through ``c``, the first chord, over
+    the height ``bands`` in order and then the pads' ``offsets`` across the direction in order,
+    that fits the gripper and ends in ``region``: the chord, its band's index and its offset's
+    index (None where there is none).  ``ctx`` is ordered by height.
+
+    With the pads' centre at offset ``o`` and the band [z_lo, z_hi], the pads meet the surface
+    samples within the pad's half width of ``o`` and in the band (a chord needs at least 4);
+    the chord runs between the lowest and the highest ``t`` (the offset along the direction)
+    among them, and its end points are those within 1.5 mm of either end.  With normals, a
+    chord counts only if the sideways-facing end points at each end face the pads
+    (antipodal); its share in ``region`` is that of its end points."""
+    sp = _spans(ctx, c, angles, offsets, bands, p)
+    if sp is None:
+        return [None] * len(angles)
+    labels = ctx.labels[sp.rows] == region
+    normals = ctx.normals[sp.rows] if ctx.normals is not None else None
+    segment = np.searchsorted(sp.di, np.arange(len(angles) + 1))
+    out: list[tuple[_Chord, int, int] | None] = []
+    for i in range(len(angles)):
+        seg = slice(int(segment[i]), int(segment[i + 1]))
+        rows, t, s = sp.ri[seg], sp.t[seg], sp.s[seg]
+        found = None
+        for k in np.flatnonzero(sp.fits[i].any(axis=1)):
+            a, b = np.searchsorted(rows, [sp.i0[k], sp.i1[k]])
+            cols = np.flatnonzero(sp.fits[i, k])
+            lo, hi = sp.lo[i, k, cols], sp.hi[i, k, cols]
+            ok, in_region = _chord_ends(
+                rows[a:b], t[a:b], s[a:b], lo, hi, offsets[cols], labels, normals, sp.d[i], p
+            )
+            if len(ok):
+                j = int(ok[0])
+                chord = _Chord(float(hi[j] - lo[j]), 0.5 * float(lo[j] + hi[j]), in_region[j])
+                found = (chord, int(k), int(cols[j]))
+                break
+        out.append(found)
+    return out
+
+
+def _chord_ends(
+    rows: np.ndarray,
+    t: FloatArray,
+    s: FloatArray,
+    lo: FloatArray,
+    hi: FloatArray,
+    offsets: FloatArray,
+    labels: np.ndarray,
+    normals: FloatArray | None,
+    d: FloatArray,
+    p: GraspPoseParams,
+) -> tuple[np.ndarray, list[float]]:
+    """Which of the chords from ``lo`` to ``hi`` (the pads at ``offsets``) end in the target
+    region (``labels``) and, with ``normals``, face the pads at both ends: their indices, and
+    every chord's share of end points in the region.  ``rows``, ``t``, ``s``: the band's
+    samples in the strip along ``d``."""
+    lo_end, hi_end = lo + 0.0015, hi - 0.0015
+    near = np.flatnonzero((t <= lo_end.max()) | (t >= hi_end.min()))
+    rows, t_near = rows[near], t[near][:, None]
+    pads = np.abs(s[near][:, None] - offsets) <= p.pad_half_width_m
+    at_lo = pads & (t_near <= lo_end)
+    at_hi = pads & (t_near >= hi_end)
     ends = at_lo | at_hi
-    hits = (ends & (st.labels[band] == region)[:, None]).sum(axis=0)
-    in_region = hits / np.maximum(ends.sum(axis=0), 1)
-    if st.n_d is not None and st.side is not None:  # antipodal: pads press on faces across d
-        side = st.side[band][:, None]
-        lo_side, hi_side = at_lo & side, at_hi & side
+    in_region = (ends & labels[rows, None]).sum(axis=0) / np.maximum(ends.sum(axis=0), 1)
+    ok = np.flatnonzero(in_region >= p.min_contact_fraction)
+    if len(ok) and normals is not None:
+        faces = (np.abs(normals[rows, 2]) < p.contact_max_tilt)[:, None]
+        lo_side, hi_side = at_lo[:, ok] & faces, at_hi[:, ok] & faces
         n_lo, n_hi = lo_side.sum(axis=0), hi_side.sum(axis=0)
-        n_d = st.n_d[band]
+        n_d = normals[rows] @ d
         cos_lo = -(n_d @ lo_side) / np.maximum(n_lo, 1)
         cos_hi = (n_d @ hi_side) / np.maximum(n_hi, 1)
         facing = (n_lo > 0) & (n_hi > 0) & (cos_lo >= p.antipodal_cos) & (cos_hi >= p.antipodal_cos)
-        in_region = np.where(facing, in_region, 0.0)
-    return [
-        _Chord(float(hi[k] - lo[k]), 0.5 * float(lo[k] + hi[k]), float(in_region[k]))
-        if count[k] >= 4
-        else None
-        for k in range(len(offsets))
-    ]
-
-
-def _chord(
-    ctx: SurfaceContext,
-    region: int,
-    c: FloatArray,
-    d: FloatArray,
-    z_lo: float,
-    z_hi: float,
-    p: GraspPoseParams,
-) -> _Chord | None:
-    """What the pads meet closing along horizontal ``d`` through ``c`` within [z_lo, z_hi]:
-    the chord's width and centre, and the share of its end points in ``region`` (0 when its
-    ends do not face the pads: a pad presses on faces that turn sideways, not on an edge's top
-    face)."""
-    strip = _strip(ctx, c, d, p.pad_half_width_m, p)
-    return _strip_chords(strip, region, np.zeros(1), z_lo, z_hi, p)[0]
+        ok = ok[facing]
+    return ok, in_region.tolist()
 
 
 def _blocked(ctx: SurfaceContext, c: FloatArray, d: FloatArray, z_top: float) -> bool:
-    """Whether the object rises above ``z_top`` where the descending hand would be."""
-    rel = ctx.points - c
+    """Whether the object rises above ``z_top`` where the descending hand would be (``ctx``
+    ordered by height)."""
+    above = ctx.points[int(np.searchsorted(ctx.points[:, 2], z_top, side="right")) :]
+    rel = above - c
     perp = np.array([-d[1], d[0], 0.0])
-    near = (np.abs(rel @ perp) <= 0.02) & (np.abs(rel @ d) <= 0.05)
-    return bool(np.any(ctx.points[near, 2] > z_top))
+    return bool(np.any((np.abs(rel @ perp) <= 0.02) & (np.abs(rel @ d) <= 0.05)))
 
 
 def _top_candidates(
@@ -252,28 +336,20 @@ def _top_candidates(
         np.append(np.arange(z_lo, max(zmax - 0.002, z_lo), 0.0025), z_lo),
         key=lambda z: abs(z - z_pref),
     )
-    for a in np.linspace(0.0, np.pi, p.directions, endpoint=False):
+    heights = z_scan[:12]
+    bands = [(float(z - p.reach(0.0)), float(z + p.pad_up_m)) for z in heights]
+    angles = np.linspace(0.0, np.pi, p.directions, endpoint=False)
+    surface = _by_height(ctx)
+    chords = _first_chords(surface, c, angles, offsets, bands, region, p)
+    for a, first in zip(angles, chords, strict=True):
+        if first is None:
+            continue
         d = np.array([np.cos(a), np.sin(a), 0.0])
         perp = np.array([-d[1], d[0], 0.0])
-        strip = _strip(ctx, c, d, p.offset_scan_m + p.pad_half_width_m + 1e-9, p)
-        pick: tuple[_Chord, FloatArray, float] | None = None
-        for z in z_scan[:12]:
-            # slide the pads along the patch until both land on the region
-            chords = _strip_chords(strip, region, offsets, z - p.reach(0.0), z + p.pad_up_m, p)
-            for o, ch in zip(offsets, chords, strict=True):
-                if (
-                    ch is not None
-                    and ch.width <= p.max_width_m
-                    and ch.in_region >= p.min_contact_fraction
-                ):
-                    pick = (ch, c + perp * o, max(float(z), z_floor + p.reach(ch.width)))
-                    break
-            if pick is not None:
-                break
-        if pick is None:
-            continue
-        ch, c_o, z = pick
-        if check_blocking and _blocked(ctx, c_o + d * ch.center, d, z + p.pad_up_m + 0.005):
+        ch, k, o = first
+        c_o = c + perp * offsets[o]
+        z = max(float(heights[k]), z_floor + p.reach(ch.width))
+        if check_blocking and _blocked(surface, c_o + d * ch.center, d, z + p.pad_up_m + 0.005):
             continue
         center = ch.center
         if d @ np.array([-to_obj[1], to_obj[0], 0.0]) < 0:  # a consistent sign

@@ -193,29 +193,34 @@ def _spans(
     h = p.pad_half_width_m
     cuts = np.unique(np.concatenate([offsets - h, offsets + h]))
     mids = np.concatenate([[cuts[0] - 1.0], 0.5 * (cuts[1:] + cuts[:-1]), [cuts[-1] + 1.0]])
-    cover = np.abs(mids[:, None] - offsets[None, :]) <= h  # (cells, offsets)
+    cover = np.abs(mids[:, None] - offsets[None, :]) <= h  # (cells, offsets), each a run
     n_cell = len(mids)
     di, ri = np.nonzero(np.abs(s_all) <= h + np.abs(offsets).max())
     t, s = t_all[di, ri], s_all[di, ri]
     key = (di * n_run + run_of_row[ri]) * n_cell + np.searchsorted(cuts, s)
-    order = np.argsort(key, kind="stable")
-    key_s, t_s = key[order], t[order]
-    starts = np.flatnonzero(np.concatenate([[True], key_s[1:] != key_s[:-1]]))
     cells = n_dir * n_run * n_cell
-    cell_min, cell_max, cell_n = np.full(cells, np.inf), np.full(cells, -np.inf), np.zeros(cells)
-    cell_min[key_s[starts]] = np.minimum.reduceat(t_s, starts)
-    cell_max[key_s[starts]] = np.maximum.reduceat(t_s, starts)
-    cell_n[key_s[starts]] = np.diff(np.append(starts, len(key_s)))
-    shape = (n_dir, n_run, n_cell, 1)
-    run_lo = np.where(cover, cell_min.reshape(shape), np.inf).min(axis=2)  # (dir, run, offset)
-    run_hi = np.where(cover, cell_max.reshape(shape), -np.inf).max(axis=2)
-    run_n = cell_n.reshape(shape[:3]) @ cover
-    run, run0, run1 = np.arange(n_run), np.searchsorted(edges, i0), np.searchsorted(edges, i1)
-    in_band = (run >= run0[:, None]) & (run < run1[:, None])
-    inside = in_band[None, :, :, None]  # (1, band, run, 1)
-    lo = np.where(inside, run_lo[:, None], np.inf).min(axis=2)  # (dir, band, offset)
-    hi = np.where(inside, run_hi[:, None], -np.inf).max(axis=2)
-    count = np.where(inside, run_n[:, None], 0.0).sum(axis=2)
+    cell_min, cell_max = np.full(cells, np.inf), np.full(cells, -np.inf)
+    np.minimum.at(cell_min, key, t)
+    np.maximum.at(cell_max, key, t)
+    cell_n = np.bincount(key, minlength=cells).astype(np.float64)
+    # each offset's cells, then each band's runs, as [start, stop) pairs for reduceat
+    first_cell = np.argmax(cover, axis=0)
+    by_cell = np.column_stack([first_cell, first_cell + cover.sum(axis=0)]).ravel()
+    shape = (n_dir, n_run, n_cell)
+    run_lo = np.minimum.reduceat(cell_min.reshape(shape), by_cell, axis=2)[..., ::2]
+    run_hi = np.maximum.reduceat(cell_max.reshape(shape), by_cell, axis=2)[..., ::2]
+    run_n = np.add.reduceat(cell_n.reshape(shape), by_cell, axis=2)[..., ::2]
+    run0, run1 = np.searchsorted(edges, i0), np.searchsorted(edges, i1)
+    by_run = np.column_stack([run0, run1]).ravel()
+    empty = (run1 <= run0)[None, :, None]
+
+    def over_bands(ufunc: np.ufunc, values: FloatArray, none: float) -> FloatArray:
+        padded = np.concatenate([values, np.full((n_dir, 1, len(offsets)), none)], axis=1)
+        return np.where(empty, none, ufunc.reduceat(padded, by_run, axis=1)[:, ::2])
+
+    lo = over_bands(np.minimum, run_lo, np.inf)  # (dir, band, offset)
+    hi = over_bands(np.maximum, run_hi, -np.inf)
+    count = over_bands(np.add, run_n, 0.0)
     fits = (count >= 4) & (hi - lo <= p.max_width_m)
     return _Spans(rows, d, i0, i1, di, ri, t, s, lo, hi, fits)
 
@@ -244,7 +249,10 @@ def _first_chords(
     if sp is None:
         return [None] * len(angles)
     labels = ctx.labels[sp.rows] == region
-    normals = ctx.normals[sp.rows] if ctx.normals is not None else None
+    facing: tuple[FloatArray, np.ndarray] | None = None
+    if ctx.normals is not None:
+        normals = ctx.normals[sp.rows]
+        facing = (normals @ sp.d.T, np.abs(normals[:, 2]) < p.contact_max_tilt)
     segment = np.searchsorted(sp.di, np.arange(len(angles) + 1))
     out: list[tuple[_Chord, int, int] | None] = []
     for i in range(len(angles)):
@@ -256,7 +264,7 @@ def _first_chords(
             cols = np.flatnonzero(sp.fits[i, k])
             lo, hi = sp.lo[i, k, cols], sp.hi[i, k, cols]
             ok, in_region = _chord_ends(
-                rows[a:b], t[a:b], s[a:b], lo, hi, offsets[cols], labels, normals, sp.d[i], p
+                rows[a:b], t[a:b], s[a:b], lo, hi, offsets[cols], labels, facing, i, p
             )
             if len(ok):
                 j = int(ok[0])
@@ -275,14 +283,15 @@ def _chord_ends(
     hi: FloatArray,
     offsets: FloatArray,
     labels: np.ndarray,
-    normals: FloatArray | None,
-    d: FloatArray,
+    facing: tuple[FloatArray, np.ndarray] | None,
+    direction: int,
     p: GraspPoseParams,
 ) -> tuple[np.ndarray, list[float]]:
     """Which of the chords from ``lo`` to ``hi`` (the pads at ``offsets``) end in the target
-    region (``labels``) and, with ``normals``, face the pads at both ends: their indices, and
+    region (``labels``, by row) and, with ``facing`` (by row: the normal . each direction,
+    and whether the surface turns sideways), face the pads at both ends: their indices, and
     every chord's share of end points in the region.  ``rows``, ``t``, ``s``: the band's
-    samples in the strip along ``d``."""
+    samples in the strip along the direction ``direction``."""
     lo_end, hi_end = lo + 0.0015, hi - 0.0015
     near = np.flatnonzero((t <= lo_end.max()) | (t >= hi_end.min()))
     rows, t_near = rows[near], t[near][:, None]
@@ -292,11 +301,12 @@ def _chord_ends(
     ends = at_lo | at_hi
     in_region = (ends & labels[rows, None]).sum(axis=0) / np.maximum(ends.sum(axis=0), 1)
     ok = np.flatnonzero(in_region >= p.min_contact_fraction)
-    if len(ok) and normals is not None:
-        faces = (np.abs(normals[rows, 2]) < p.contact_max_tilt)[:, None]
+    if len(ok) and facing is not None:
+        n_d_rows, sideways = facing
+        faces = sideways[rows, None]
         lo_side, hi_side = at_lo[:, ok] & faces, at_hi[:, ok] & faces
         n_lo, n_hi = lo_side.sum(axis=0), hi_side.sum(axis=0)
-        n_d = normals[rows] @ d
+        n_d = n_d_rows[rows, direction]
         cos_lo = -(n_d @ lo_side) / np.maximum(n_lo, 1)
         cos_hi = (n_d @ hi_side) / np.maximum(n_hi, 1)
         facing = (n_lo > 0) & (n_hi > 0) & (cos_lo >= p.antipodal_cos) & (cos_hi >= p.antipodal_cos)

@@ -256,7 +256,8 @@ def grasp_benchmark(args: argparse.Namespace) -> None:
                     frame = env.observe()
                     patch: Region | NoResult
                     if args.regions == "truth":
-                        mask = np.asarray(frame.truth["region_mask"]) == region
+                        assert frame.truth is not None
+                        mask = np.asarray(frame.truth.region_mask) == region
                         pts, _ = finite_cloud(frame, mask)
                         patch = Region(region, pts)
                     else:

@@ -35,6 +35,7 @@ from graspaff.types import (
     Region,
     Regions,
     Selection,
+    Truth,
     World,
 )
 
@@ -114,7 +115,10 @@ class Environment(Protocol):
 
     def observe(self) -> CameraFrame: ...
 
-    def truth(self) -> Mapping[str, Any]: ...
+    def truth(self) -> Truth:
+        """What the simulator knows of the episode (the target's class, attribute values, pose,
+        labelled mesh, support height)."""
+        ...
 
     def gripper(self) -> Gripper:
         """The gripper of the robot that acts in this world."""

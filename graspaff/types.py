@@ -9,10 +9,13 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
+
+if TYPE_CHECKING:
+    from graspaff.grasping import SurfaceContext
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -33,6 +36,51 @@ class NoResult:
 
 
 @dataclass(frozen=True)
+class ObjectMesh:
+    """The target's triangle mesh in its own frame, with the grasp region of every face."""
+
+    vertices: FloatArray  # (V, 3) metres, object frame
+    faces: npt.NDArray[np.integer[Any]]  # (F, 3) vertex indices
+    face_regions: npt.NDArray[np.integer[Any]]  # (F,) region label 1-3 of each face, 0 for none
+
+
+@dataclass(frozen=True)
+class Truth:
+    """What a simulator knows of an episode and a real camera does not give.
+
+    A simulator attaches one to every frame it renders (``CameraFrame.truth``) and returns one
+    from ``Environment.truth()``; a field is None where that source does not know it.  Stages
+    that read a field name it in their ``simulator_truth`` and return a :class:`NoResult` when
+    it is None, so an oracle run on real frames says what it lacks."""
+
+    #: The target's catalogue class (``"mug"``).  Frames and ``truth()``; ``run.json``'s
+    #: ``object``.
+    object: str | None = None
+    #: The scene the episode happens in (``"kitchen"``).  Frames and ``truth()``; no shipped
+    #: stage reads it.
+    scene: str | None = None
+    #: The target's attribute values by attribute (:data:`ATTRIBUTES`: shape, material,
+    #: texture, category, location).  Frames and ``truth()``; read by ``perception=oracle``
+    #: and by the robot trials' judge.
+    values: Mapping[str, str] | None = None
+    #: ``(H, W)`` grasp region 1-3 of every target pixel of this frame, 0 elsewhere.  Frames
+    #: only; read by ``regions=oracle`` and by the d_h scorers (robot trials, eval_perception).
+    region_mask: npt.NDArray[np.integer[Any]] | None = None
+    #: ``(4, 4)`` object-to-world pose when observed.  ``truth()``; the robot trials' judge
+    #: places :attr:`mesh` with it.
+    object_pose: FloatArray | None = None
+    #: The target's labelled mesh.  ``truth()``; the robot trials' judge scores regions on
+    #: its camera-facing faces when a frame has no :attr:`region_mask`.
+    mesh: ObjectMesh | None = None
+    #: The target's labelled surface samples (world, current pose).  Frames; read by
+    #: ``grasp_pose=simulator``.
+    surface: SurfaceContext | None = None
+    #: Height (world z, metres) of the top of the support the target rests on.  Frames and
+    #: ``truth()``; read by ``grasp_pose=simulator``.
+    support_z: float | None = None
+
+
+@dataclass(frozen=True)
 class CameraFrame:
     """One camera's view: RGB, depth, segmentation and the point cloud in world frame."""
 
@@ -42,9 +90,9 @@ class CameraFrame:
     intrinsics: FloatArray  # (3, 3) OpenCV: pixel (v, u) has its centre at image point (u, v)
     extrinsics: FloatArray  # (4, 4) camera-to-world pose (OpenCV convention)
     target_id: int = 0  # segmentation id of the target object, 0 when unknown
-    #: Ground truth a simulator attaches (``{"values": {attribute: value}, ...}``) for oracle
-    #: stages and evaluation; None from a real camera.
-    truth: Mapping[str, Any] | None = None
+    #: What the simulator knows of the episode, for oracle stages and evaluation; None from a
+    #: real camera.
+    truth: Truth | None = None
 
     def point_cloud(self, mask: npt.NDArray[np.bool_] | None = None) -> FloatArray:
         """Back-project the valid depth pixels (optionally under ``mask``) to world points."""

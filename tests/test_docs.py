@@ -27,6 +27,7 @@ from graspaff.types import (
     NoResult,
     Regions,
     Selection,
+    Truth,
 )
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "plugins.md"
@@ -106,8 +107,8 @@ def test_examples_work_as_a_pipeline(registries: Registries, tmp_path: Path) -> 
         def observe(self) -> CameraFrame:
             return frame()
 
-        def truth(self) -> dict[str, str]:
-            return {"object": "mug"}
+        def truth(self) -> Truth:
+            return Truth(object="mug")
 
         def gripper(self) -> Gripper:
             return Gripper(max_opening_m=self.opening, tip_reach_m=0.02)

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from graspaff.trials.runner import RegionScorer, Truth, judge_task
-from graspaff.types import CameraFrame, Region, Regions
+from graspaff.trials.runner import RegionScorer, TrialTruth, judge_task
+from graspaff.types import CameraFrame, Region, Regions, Truth
 
 
 def quad(z: float) -> tuple[np.ndarray, np.ndarray]:
@@ -16,12 +16,12 @@ def quad(z: float) -> tuple[np.ndarray, np.ndarray]:
     return vertices, np.array([[0, 2, 1], [0, 3, 2]])
 
 
-def concave_truth() -> Truth:
+def concave_truth() -> TrialTruth:
     """A cup seen from the side, reduced to two region-2 walls that both face the camera: the
     near outer wall (z = 1.0) and the far inner wall (z = 1.3), hidden behind the near one."""
     (v1, f1), (v2, f2) = quad(1.0), quad(1.3)
     vertices, faces = np.vstack([v1, v2]), np.vstack([f1, f2 + 4])
-    return Truth(
+    return TrialTruth(
         values={},
         location="kitchen",
         affordances=["to_pour"],
@@ -50,13 +50,13 @@ def near_wall_frame() -> CameraFrame:
         intrinsics=intrinsics,
         extrinsics=np.eye(4),
         target_id=1,
-        truth={"region_mask": region_mask},
+        truth=Truth(region_mask=region_mask),
     )
 
 
 def test_a_concave_objects_hidden_faces_do_not_count_as_region_points() -> None:
     frame, truth = near_wall_frame(), concave_truth()
-    seen = frame.point_cloud(np.asarray(frame.truth["region_mask"]) == 2)  # type: ignore[index]
+    seen = frame.point_cloud(np.asarray(frame.truth.region_mask) == 2)  # type: ignore[union-attr]
     regions = Regions({2: Region(2, seen)})
     camera = np.zeros(3)
     visible = RegionScorer(regions, truth, camera, seed=0, frame=frame)
@@ -68,7 +68,7 @@ def test_a_concave_objects_hidden_faces_do_not_count_as_region_points() -> None:
 
 def test_a_region_the_camera_did_not_see_is_off() -> None:
     frame, truth = near_wall_frame(), concave_truth()
-    seen = frame.point_cloud(np.asarray(frame.truth["region_mask"]) == 2)  # type: ignore[index]
+    seen = frame.point_cloud(np.asarray(frame.truth.region_mask) == 2)  # type: ignore[union-attr]
     scorer = RegionScorer(Regions({3: Region(3, seen)}), truth, np.zeros(3), 0, frame=frame)
     assert scorer(3) == 1.0  # labelled 3 where the map shows no region 3
 

@@ -25,6 +25,7 @@ from graspaff.types import (
     NoResult,
     Region,
     Regions,
+    Truth,
 )
 
 
@@ -54,8 +55,8 @@ class Env:
         self.observed += 1
         return FRAME
 
-    def truth(self) -> dict[str, str]:
-        return {"object": "mug"}
+    def truth(self) -> Truth:
+        return Truth(object="mug")
 
     def gripper(self) -> Gripper:
         return Gripper(max_opening_m=0.09, tip_reach_m=0.02)

@@ -33,8 +33,10 @@ from graspaff.types import (
     GripperPose,
     Labels,
     NoResult,
+    ObjectMesh,
     Region,
     Regions,
+    Truth,
 )
 
 HAS_SIM = importlib.util.find_spec("graspaff_sapien") is not None
@@ -158,13 +160,13 @@ class FakeEnv:
         ext = np.eye(4)
         ext[:3, 3] = [0.0, 0.0, 1.5]  # the camera above and before the object
         self.frame = CameraFrame(
-            np.zeros((8, 8, 3), np.uint8),
+            np.full((8, 8, 3), seed % 3, np.uint8),  # the seed's residue, for the fake stages
             np.ones((8, 8)),
             np.ones((8, 8), np.int32),
             np.eye(3),
             ext,
             target_id=1,
-            truth={"values": self.values, "seed": seed},
+            truth=Truth(object=name, scene=scene, values=self.values),
         )
 
     def observe(self) -> CameraFrame:
@@ -173,16 +175,14 @@ class FakeEnv:
     def gripper(self) -> Gripper:
         return Gripper(max_opening_m=0.09, tip_reach_m=0.02)
 
-    def truth(self) -> dict[str, Any]:
-        return {
-            **self.values,
-            "object": self.name,
-            "scene": self.scene,
-            "mesh_vertices": CUBE_V,
-            "mesh_faces": CUBE_F,
-            "face_regions": CUBE_R,
-            "object_pose": self.pose,
-        }
+    def truth(self) -> Truth:
+        return Truth(
+            object=self.name,
+            scene=self.scene,
+            values=self.values,
+            object_pose=self.pose,
+            mesh=ObjectMesh(CUBE_V, CUBE_F, CUBE_R),
+        )
 
 
 @dataclass
@@ -223,10 +223,10 @@ class FakePlugin:
     @hookimpl
     def register_image_to_labels(self, register: Register) -> None:
         def perceive(frame: CameraFrame) -> Labels | NoResult:
-            assert frame.truth is not None
-            if frame.truth["seed"] % 3 == 2:
+            assert frame.truth is not None and frame.truth.values is not None
+            if frame.rgb[0, 0, 0] == 2:
                 return NoResult("imageToLabels", "nothing_detected", "no object in view")
-            return Labels.certain(frame.truth["values"])
+            return Labels.certain(frame.truth.values)
 
         register("fake", lambda config: perceive, Empty)
 

@@ -77,7 +77,7 @@ class PipelineTask:
         record = outcome.as_dict()
         truth = env.truth()
         record["scene"] = cfg.scene.name
-        record["object"] = truth.get("object")
+        record["object"] = truth.object
         record["kb"] = {"reasoner": cfg.reasoner.name, "source": source, "n_worlds": n_worlds}
         if self.config.figure and outcome.frame is not None:
             scene_figure(

@@ -37,7 +37,7 @@ from graspaff.config import tries_config
 from graspaff.data import resolve_worlds
 from graspaff.data import uses_embedded as data_uses_embedded
 from graspaff.figures import scene_figure
-from graspaff.hookspecs import SemanticRelation
+from graspaff.hookspecs import Environment, SemanticRelation
 from graspaff.metrics import MISSING, bbox_diagonal, mesh_region_points, normalised_hausdorff
 from graspaff.pipeline import (
     Outcome,
@@ -112,7 +112,7 @@ def fit_held_out(
 
 
 @dataclass
-class Truth:
+class TrialTruth:
     """What a trial is judged against, taken when the object was observed."""
 
     values: dict[str, str]
@@ -128,22 +128,26 @@ class Truth:
     size: float
 
 
-def judge_truth(env: Any, object_class: str) -> Truth:
+def judge_truth(env: Environment, object_class: str) -> TrialTruth:
+    """The trial's truth from ``env.truth()``, which must give the target's values, mesh and
+    pose."""
     t = env.truth()
+    if t.values is None or t.mesh is None or t.object_pose is None:
+        raise ValueError("the environment's truth() gives no values, mesh and object_pose")
     cls = load_catalogue()[object_class]
-    location = str(t["location"])
-    vertices = np.asarray(t["mesh_vertices"], dtype=float)
-    return Truth(
-        values={a: str(t[a]) for a in ("shape", "material", "texture", "category", "location")},
+    location = str(t.values["location"])
+    vertices = np.asarray(t.mesh.vertices, dtype=float)
+    return TrialTruth(
+        values={a: str(t.values[a]) for a in ATTRIBUTES},
         location=location,
         affordances=[a.name for a in cls.affordances_at(location)],
         expected=list(cls.expected_at(location)),
         acceptable=list(cls.acceptable_at(location)),
         region_of={a.name: a.region for a in cls.affordances},
         vertices=vertices,
-        faces=np.asarray(t["mesh_faces"]),
-        face_regions=np.asarray(t["face_regions"]),
-        pose=np.asarray(t["object_pose"], dtype=float),
+        faces=np.asarray(t.mesh.faces),
+        face_regions=np.asarray(t.mesh.face_regions),
+        pose=np.asarray(t.object_pose, dtype=float),
         size=bbox_diagonal(vertices),
     )
 
@@ -151,7 +155,7 @@ def judge_truth(env: Any, object_class: str) -> Truth:
 class RegionScorer:
     """d_h of each predicted region against the true region as the camera saw it (cached).
 
-    The truth is the observed frame's rendered region map (``frame.truth["region_mask"]``,
+    The truth is the observed frame's rendered region map (``frame.truth.region_mask``,
     the truth ``task=eval_perception`` scores against): the back-projected pixels of the
     region.  It models self-occlusion, so the inside of a mug that the camera cannot see is
     not counted as region points.  A frame without a region map (a fake environment) falls
@@ -160,7 +164,7 @@ class RegionScorer:
     def __init__(
         self,
         regions: Regions | None,
-        truth: Truth,
+        truth: TrialTruth,
         camera: np.ndarray,
         seed: int,
         frame: CameraFrame | None = None,
@@ -197,7 +201,7 @@ class RegionScorer:
 def _region_map(frame: CameraFrame | None) -> np.ndarray | None:
     """The frame's rendered region map when it has one of the depth's shape."""
     truth = frame.truth if frame is not None else None
-    mask = truth.get("region_mask") if truth else None
+    mask = truth.region_mask if truth is not None else None
     if mask is None or frame is None or np.shape(mask) != np.shape(frame.depth):
         return None
     return np.asarray(mask)
@@ -226,7 +230,7 @@ def _result_dict(outcome: Outcome) -> dict[str, Any] | None:
     }
 
 
-def judge_task(truth: Truth, affordance: str | None, region: int | None) -> dict[str, bool]:
+def judge_task(truth: TrialTruth, affordance: str | None, region: int | None) -> dict[str, bool]:
     """``detection``: the affordance is the expected task at the trial's location;
     ``acceptable``: people name it there with a share of at least 0.2; ``pair``: it is expected
     and the region is the catalogue's for it."""
@@ -241,7 +245,7 @@ def judge_task(truth: Truth, affordance: str | None, region: int | None) -> dict
 def judge(
     spec: TrialSpec,
     outcome: Outcome,
-    truth: Truth,
+    truth: TrialTruth,
     score: RegionScorer,
     compare: Mapping[str, SemanticRelation],
     stages: Stages,

@@ -1,31 +1,30 @@
 """Frame checks and the ground truth a simulated frame carries.
 
-The core's :class:`CameraFrame` has an optional ``truth`` mapping (``truth["values"]``:
-attribute values, ``truth["region_mask"]``: per-pixel grasp regions of the target), which the
+The core's :class:`CameraFrame` has an optional :class:`~graspaff.types.Truth` (``values``:
+attribute values, ``region_mask``: per-pixel grasp regions of the target, ...), which the
 simulator fills; :func:`with_truth` attaches it, :func:`frame_truth` reads it.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
-from graspaff.types import CameraFrame, NoResult
+from graspaff.types import CameraFrame, NoResult, Truth
 from graspaff_perception.geometry import finite_rows
 
 
-def with_truth(frame: CameraFrame, truth: Mapping[str, Any]) -> CameraFrame:
+def with_truth(frame: CameraFrame, truth: Truth) -> CameraFrame:
     """``frame`` with ``truth`` attached."""
     return dataclasses.replace(frame, truth=truth)
 
 
-def frame_truth(frame: CameraFrame) -> Mapping[str, Any] | None:
+def frame_truth(frame: CameraFrame) -> Truth | None:
     """The ground truth attached to ``frame`` (``truth`` attribute), or None."""
     truth = getattr(frame, "truth", None)
-    return truth if isinstance(truth, Mapping) and truth else None
+    return truth if isinstance(truth, Truth) else None
 
 
 def check_frame(frame: Any, stage: str, *, need_depth: bool = True) -> NoResult | None:

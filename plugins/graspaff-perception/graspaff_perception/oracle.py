@@ -1,8 +1,8 @@
 """``perception=oracle`` and ``regions=oracle``: the simulator's ground truth, for ablations.
 
 The truth travels with the frame (the core's ``CameraFrame.truth``, filled by the simulator):
-``truth["values"]`` maps every attribute to its value and ``truth["region_mask"]`` gives the
-grasp region (1-3) of every target pixel; a frame without them gives a :class:`NoResult`.
+``Truth.values`` maps every attribute to its value and ``Truth.region_mask`` gives the grasp
+region (1-3) of every target pixel; a frame without them gives a :class:`NoResult`.
 """
 
 from __future__ import annotations
@@ -33,9 +33,9 @@ class OraclePerception:
 
     def __call__(self, frame: CameraFrame) -> Labels | NoResult:
         truth = frame_truth(frame)
-        values = truth.get("values") if truth else None
+        values = truth.values if truth else None
         if not values:
-            return NoResult(STAGE, "no ground truth", "the frame carries no truth['values']")
+            return NoResult(STAGE, "no ground truth", "the frame carries no truth.values")
         if not self.config.full_vector:
             return Labels.certain({str(a): str(v) for a, v in values.items()})
         return Labels(
@@ -69,13 +69,13 @@ class OracleRegions:
         if bad is not None:
             return bad
         truth = frame_truth(frame)
-        mask = truth.get("region_mask") if truth else None
+        mask = truth.region_mask if truth else None
         if mask is None:
             return NoResult(
-                REGIONS_STAGE, "no ground truth", "the frame carries no truth['region_mask']"
+                REGIONS_STAGE, "no ground truth", "the frame carries no truth.region_mask"
             )
         if np.shape(mask) != np.shape(frame.depth):
-            detail = f"truth['region_mask'] has shape {np.shape(mask)}, depth {frame.depth.shape}"
+            detail = f"truth.region_mask has shape {np.shape(mask)}, depth {frame.depth.shape}"
             return NoResult(REGIONS_STAGE, "no ground truth", detail)
         pts, pix = finite_cloud(frame, np.asarray(mask) > 0)
         labels = np.asarray(mask)[pix[:, 0], pix[:, 1]].astype(np.int64)

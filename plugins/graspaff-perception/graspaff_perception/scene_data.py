@@ -23,7 +23,7 @@ import numpy as np
 import numpy.typing as npt
 
 from graspaff.catalogue import SCENE_LOCATIONS, SCENE_OF_LOCATION, load_catalogue
-from graspaff.types import CameraFrame, FloatArray
+from graspaff.types import CameraFrame, FloatArray, Truth
 
 SCENES: tuple[str, ...] = tuple(SCENE_LOCATIONS)  # scene names (office, kitchen, dining_room...)
 
@@ -39,14 +39,14 @@ class LabelledFrame:
     object_pose: FloatArray  # (4, 4) object-to-world
     extra: Mapping[str, Any] = field(default_factory=dict)
 
-    def truth(self) -> dict[str, Any]:
-        return {
-            "values": dict(self.values),
-            "object": self.object_name,
-            "region_mask": self.region_mask,
-            "object_pose": self.object_pose,
-            **self.extra,
-        }
+    def truth(self) -> Truth:
+        return Truth(
+            object=self.object_name,
+            scene=self.extra.get("scene"),
+            values=dict(self.values),
+            region_mask=self.region_mask,
+            object_pose=self.object_pose,
+        )
 
 
 @dataclass
@@ -107,15 +107,17 @@ class SceneRenderer:
             if v:
                 self._look(env, rng)
             frame = env.observe()
-            truth = frame.truth or {}
             if int((np.asarray(frame.segmentation) == frame.target_id).sum()) < 30:
                 continue
+            truth = frame.truth
+            if truth is None or truth.values is None or truth.region_mask is None:
+                raise ValueError(f"the {scene_name} scene's frames carry no values and region mask")
             out.append(
                 LabelledFrame(
                     frame,
-                    dict(truth["values"]),
+                    dict(truth.values),
                     object_name,
-                    np.asarray(truth["region_mask"], np.int8),
+                    np.asarray(truth.region_mask, np.int8),
                     pose,
                     {"instance_seed": int(seed), "scene": scene_name, "view": v},
                 )

@@ -23,7 +23,7 @@ from graspaff_perception.synthetic import blank_frame, box_scene_frame
 
 from graspaff.catalogue import VOCABULARY
 from graspaff.registry import ConfigError
-from graspaff.types import Labels, NoResult, Regions
+from graspaff.types import Labels, NoResult, Regions, Truth
 
 needs_weights = pytest.mark.skipif(not DEFAULT_WEIGHTS.exists(), reason="no shipped CNN weights")
 
@@ -123,11 +123,13 @@ def test_oracle_reads_the_frame_truth() -> None:
         "location": "kitchen",
     }
     base = box_scene_frame()
-    labels = OraclePerception(OracleConfig())(with_truth(base, {"values": values}))
+    labels = OraclePerception(OracleConfig())(with_truth(base, Truth(values=values)))
     assert isinstance(labels, Labels) and labels.top() == values
     assert set(labels.scores["shape"]) == set(VOCABULARY["shape"])
     missing = OraclePerception(OracleConfig())(base)
     assert isinstance(missing, NoResult) and missing.reason == "no ground truth"
+    no_values = OraclePerception(OracleConfig())(with_truth(base, Truth(object="box")))
+    assert isinstance(no_values, NoResult) and "truth.values" in no_values.detail
 
 
 def test_oracle_regions_are_the_truth_masks_points() -> None:
@@ -137,7 +139,7 @@ def test_oracle_regions_are_the_truth_masks_points() -> None:
     z = np.zeros(base.depth.shape)
     z[base.depth > 0] = world[:, 2]
     mask = np.where(target, np.where(z > 0.06, 1, 2), 0).astype(np.int8)  # lid, then the body
-    regions = OracleRegions(OracleRegionsConfig())(with_truth(base, {"region_mask": mask}))
+    regions = OracleRegions(OracleRegionsConfig())(with_truth(base, Truth(region_mask=mask)))
     assert isinstance(regions, Regions) and set(regions.regions) == {1, 2}
     lid = regions.regions[1]
     assert len(lid.points) == int((mask == 1).sum())
@@ -145,7 +147,9 @@ def test_oracle_regions_are_the_truth_masks_points() -> None:
     assert lid.normal[2] > 0.95  # mostly the top face: its plane faces up, to the camera
     missing = OracleRegions(OracleRegionsConfig())(base)
     assert isinstance(missing, NoResult) and missing.reason == "no ground truth"
-    wrong = OracleRegions(OracleRegionsConfig())(with_truth(base, {"region_mask": mask[:5]}))
+    no_mask = OracleRegions(OracleRegionsConfig())(with_truth(base, Truth(object="box")))
+    assert isinstance(no_mask, NoResult) and "truth.region_mask" in no_mask.detail
+    wrong = OracleRegions(OracleRegionsConfig())(with_truth(base, Truth(region_mask=mask[:5])))
     assert isinstance(wrong, NoResult) and wrong.reason == "no ground truth"
     assert "shape (5, 160)" in wrong.detail
 

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import functools
 import os
-from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from graspaff.types import CameraFrame, FloatArray, Gripper
+from graspaff.grasping import SurfaceContext
+from graspaff.types import CameraFrame, FloatArray, Gripper, ObjectMesh, Truth
 from graspaff_sapien.objects import ObjectModel, RenderStyle
 from graspaff_sapien.robots import RobotSpec, load_sapien_robot, rest_qpos, set_drive_targets
 
@@ -422,14 +422,6 @@ class SapienEnvironment:
         self._last_mesh_seg = seg[..., 0].astype(np.int32)
         K = np.asarray(cam.get_intrinsic_matrix(), dtype=np.float64) - OPENGL_TO_CV_PIXELS
         T = np.asarray(cam.get_model_matrix(), dtype=np.float64) @ GL_TO_CV
-        cls = self.model.cls
-        values = {
-            "shape": cls.shape,
-            "material": self.model.material,
-            "texture": self.model.texture,
-            "category": cls.category,
-            "location": self.scene_def.location,
-        }
         return CameraFrame(
             rgb=rgb,
             depth=depth,
@@ -437,13 +429,14 @@ class SapienEnvironment:
             intrinsics=K,
             extrinsics=T,
             target_id=self.target_id,
-            truth={
-                "object": cls.name,
-                "values": values,
-                "region_mask": self.region_map(),
-                "surface": self.surface_context(),
-                "support_z": float(self.world.support_top),
-            },
+            truth=Truth(
+                object=self.model.cls.name,
+                scene=self.scene_def.name,
+                values=self.values(),
+                region_mask=self.region_map(),
+                surface=self.surface_context(),
+                support_z=float(self.world.support_top),
+            ),
         )
 
     def region_map(self) -> np.ndarray:
@@ -461,11 +454,9 @@ class SapienEnvironment:
         T = self.object_pose()
         return np.asarray(pts @ T[:3, :3].T + T[:3, 3], dtype=float)
 
-    def surface_context(self, n: int = 3000) -> Any:
+    def surface_context(self, n: int = 3000) -> SurfaceContext:
         """The object's surface samples (world, current pose) with their region labels."""
         import trimesh
-
-        from graspaff.grasping import SurfaceContext
 
         mesh, labels = self.model.mesh()
         pts, faces = trimesh.sample.sample_surface(mesh, n, seed=self.seed)
@@ -474,32 +465,24 @@ class SapienEnvironment:
         normals = np.asarray(mesh.face_normals, dtype=float)[faces] @ T[:3, :3].T
         return SurfaceContext(world, np.asarray(labels)[faces], normals)
 
-    def truth(self) -> Mapping[str, Any]:
-        mesh, labels = self.model.mesh()
+    def values(self) -> dict[str, str]:
+        """The target's attribute values here (its location is the scene's)."""
         cls = self.model.cls
         return {
-            "object": cls.name,
             "shape": cls.shape,
             "material": self.model.material,
             "texture": self.model.texture,
             "category": cls.category,
             "location": self.scene_def.location,
-            "scene": self.scene_def.name,
-            "region": self.region,
-            "region_names": dict(cls.regions),
-            "graspable": list(cls.graspable),
-            "params": dict(self.model.params),
-            "mass_kg": self.model.mass,
-            "friction": self.model.friction,
-            "object_pose": self.object_pose(),
-            "initial_pose": self.settled_pose,
-            "mesh_vertices": np.asarray(mesh.vertices),
-            "mesh_faces": np.asarray(mesh.faces),
-            "face_regions": labels,
-            "target_id": self.target_id,
-            "support_height": self.world.support_top,
-            "support_box": [b.tolist() for b in self.world.support_box],
-            "robot": self.world.spec.name,
-            "robot_base_pose": self.world.base_pose,
-            "distractors": [d.name for d in self.distractor_models],
         }
+
+    def truth(self) -> Truth:
+        mesh, labels = self.model.mesh()
+        return Truth(
+            object=self.model.cls.name,
+            scene=self.scene_def.name,
+            values=self.values(),
+            object_pose=self.object_pose(),
+            mesh=ObjectMesh(np.asarray(mesh.vertices), np.asarray(mesh.faces), np.asarray(labels)),
+            support_z=float(self.world.support_top),
+        )

@@ -1,8 +1,8 @@
 """Wall time of the robot experiment (``task=robot_trials``): per trial, and an estimate for the
 whole 400-trial experiment on this machine.
 
-Runs ``trials.per_class`` trials of a few robot-test classes through the real command (a fresh
-run dir, real physics), with ``trials.jobs`` local workers, then reads the per-trial timings back:
+Runs ``task.per_class`` trials of a few robot-test classes through the real command (a fresh
+run dir, real physics), with ``task.jobs`` local workers, then reads the per-trial timings back:
 
     .venv/bin/python benchmarks/bench_robot_trials.py --reasoner mln --classes mug,book,ball \
         --per-class 2 --jobs 2
@@ -67,10 +67,10 @@ def main() -> None:
             "graspaff",
             "task=robot_trials",
             f"+reasoner={args.reasoner}",
-            f"trials.classes=[{args.classes}]",
-            f"trials.per_class={args.per_class}",
-            f"trials.jobs={args.jobs}",
-            f"trials.compare={args.compare}",
+            f"task.classes=[{args.classes}]",
+            f"task.per_class={args.per_class}",
+            f"task.jobs={args.jobs}",
+            f"task.compare={args.compare}",
             f"hydra.run.dir={run}",
         ]
         t0 = time.perf_counter()

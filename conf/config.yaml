@@ -12,6 +12,7 @@ defaults:
   - optional grasp_pose: antipodal  # extractGraspPose (dominant_plane: the paper's)
   - optional robot: pr2       # robot description
   - optional ik: placo        # inverse kinematics
+  - optional send: sapien     # sendToRobot (dry_run: plan only)
   - _self_
   - optional experiment: null # presets that patch this config: experiment=NAME
 

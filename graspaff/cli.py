@@ -14,7 +14,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 from rich.console import Console
 
-from graspaff.config import GraspaffConfig, check_values, store_configs, with_defaults
+from graspaff.config import check_values, store_configs, with_defaults
 from graspaff.plugins import load_registries
 from graspaff.registry import ConfigError, GraspaffError, Registries, RunContext
 
@@ -56,8 +56,7 @@ def check_overrides(overrides: Sequence[str], registries: Registries) -> None:
     exist and the closest one."""
     chosen = default_choices()
     for override in overrides:
-        key, sep, value = override.lstrip("+~").partition("=")
-        kind = "send" if key == "sim.send" else key
+        kind, sep, value = override.lstrip("+~").partition("=")
         if sep and kind in registries.kinds and value not in ("", "null"):
             names = [name.strip() for name in value.split(",")]  # a sweep lists several
             for name in names:
@@ -84,7 +83,6 @@ def help_text(registries: Registries) -> str:
     """``graspaff --help``: usage, and every config group with its implementations (the
     default marked ``*``), read from the registries (Hydra's own help: ``--hydra-help``)."""
     chosen = default_choices()
-    chosen.setdefault("send", [str(GraspaffConfig().sim.get("send", "sapien"))])
     lines = [
         "graspaff: robot grasp-affordance reasoning (Algorithm 1 of Ardón et al. 2019).",
         "",
@@ -95,19 +93,19 @@ def help_text(registries: Registries) -> str:
         "groups (* the default; reasoner and scene are chosen with +):",
     ]
     for kind in sorted(registries.kinds):
-        key = "sim.send" if kind == "send" else kind
         names = [
             name + ("*" if name in chosen.get(kind, []) else "")
             for name in registries[kind].names()
         ]
-        lines.append(f"  {key}: {', '.join(names) or '(none installed)'}")
+        lines.append(f"  {kind}: {', '.join(names) or '(none installed)'}")
     for group in ("features", "experiment"):  # the YAML groups of conf/
         names = sorted(p.stem for p in (config_dir() / group).glob("*.yaml"))
         names = [n + ("*" if n in chosen.get(group, []) else "") for n in names]
         lines.append(f"  {group}: {', '.join(names)}")
     lines += [
         "",
-        "settings: docs/configs.md lists every key; `graspaff task=list` describes the tasks;",
+        "settings: docs/configs.md lists every key (a task's own under task., as",
+        "task.per_class=3); `graspaff task=list` describes the tasks;",
         "Hydra's own options: graspaff --hydra-help",
     ]
     return "\n".join(lines)

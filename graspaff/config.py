@@ -45,51 +45,6 @@ class FeaturesConfig:
 
 
 @dataclass
-class QueryConfig:
-    """Attributes given by hand for ``task=query`` (None: not observed)."""
-
-    shape: str | None = "cylinder"
-    material: str | None = "glass"
-    texture: str | None = "smooth"
-    category: str | None = "crockery"
-    location: str | None = "kitchen"
-    top_k: int = 10
-
-
-@dataclass
-class EvalConfig:
-    """Evaluation runs (``task=eval_perception``): their seed and size."""
-
-    seed: int = 0
-    n_images: int = 60
-
-
-@dataclass
-class TrialsConfig:
-    """Robot experiments (``task=robot_trials``, paper Table II).
-
-    ``per_class`` trials of each robot-test class (``classes``: a subset; empty: all 16), spread
-    over ``scenes`` where the class is found; ``jobs`` local worker processes; shard ``shard`` of
-    ``num_shards`` (cluster runs); ``dir``: where the per-trial files go (None: the run dir's
-    ``trials/``); ``compare``: extra KBs scored on the same perceived labels, as
-    ``REASONER[:FEATURES]`` (detection and d_h only); ``figures``: a scene figure per trial;
-    ``protocol``: ``zero_shot`` (each class's KB learns from the other classes' worlds) or
-    ``seen`` (one KB learns from worlds of every class, generator seed ``dataset.seed + 1``).
-    """
-
-    per_class: int = 25
-    protocol: str = "zero_shot"
-    classes: list[str] = field(default_factory=list)
-    scenes: list[str] = field(default_factory=lambda: ["kitchen", "dining_room", "office"])
-    jobs: int = 2
-    shard: int = 0
-    num_shards: int = 1
-    dir: str | None = None
-    compare: list[str] = field(default_factory=lambda: ["l1_logistic", "l1_logistic:categorical"])
-    figures: bool = True
-
-
-@dataclass
 class TriesConfig:
     """How Algorithm 1 recovers from a failed grasp: at most ``max`` grasps are executed, at
     most ``per_region`` on one region, over the chosen region's ranked poses (re-observed after
@@ -103,7 +58,11 @@ class TriesConfig:
 
 @dataclass
 class GraspaffConfig:
-    """The root of every run's config.  A key not listed here is a typo and fails at once."""
+    """The root of every run's config.  A key not listed here is a typo and fails at once.
+
+    The settings of the chosen task are its own node, ``task`` (``task.per_class=3`` for
+    ``task=robot_trials``), and those of each stage its group's node (``send.lift_height_m``);
+    their schemas are the implementations' config dataclasses."""
 
     task: Any = MISSING
     # Not in the defaults list, so that `+reasoner=NAME` and `+scene=NAME` work (Hydra 1.3);
@@ -114,22 +73,18 @@ class GraspaffConfig:
     default_scene: str = "office"
     features: FeaturesConfig = field(default_factory=FeaturesConfig)
     dataset: DatasetConfig = field(default_factory=DatasetConfig)
-    query: QueryConfig = field(default_factory=QueryConfig)
     seed: int = 0
     seeds: list[int] = field(default_factory=lambda: [0, 1, 2, 3, 4])
     affordance: str | None = None  # the task's requested affordance (None: most probable)
     object: str | None = None  # catalogue class for simulated episodes (None: sampled)
-    region: int | None = None  # ground-truth region for grasp episodes
     perception: Any = None
     regions: Any = None
     select: Any = None
     grasp_pose: Any = None
     robot: Any = None
     ik: Any = None
-    sim: Any = field(default_factory=lambda: {"send": "sapien"})
+    send: Any = None
     tries: TriesConfig = field(default_factory=TriesConfig)
-    eval: EvalConfig = field(default_factory=EvalConfig)
-    trials: TrialsConfig = field(default_factory=TrialsConfig)
 
 
 def tries_config(cfg: DictConfig) -> TriesConfig:
@@ -155,7 +110,7 @@ def _fail(field_name: str, value: Any, expected: str) -> None:
 
 def check_values(cfg: DictConfig) -> None:
     """Refuse root settings outside their valid ranges, naming the field and the range."""
-    from graspaff.catalogue import AFFORDANCES, REGIONS, load_catalogue
+    from graspaff.catalogue import AFFORDANCES, load_catalogue
     from graspaff.types import ATTRIBUTES
 
     d = cfg.dataset
@@ -174,8 +129,6 @@ def check_values(cfg: DictConfig) -> None:
         _fail("tries.max", cfg.tries.max, "a whole number of at least 1")
     if int(cfg.tries.per_region) < 1:
         _fail("tries.per_region", cfg.tries.per_region, "a whole number of at least 1")
-    if cfg.region is not None and int(cfg.region) not in REGIONS:
-        _fail("region", cfg.region, f"one of {list(REGIONS)} or null")
     if cfg.affordance is not None and cfg.affordance not in AFFORDANCES:
         _fail("affordance", cfg.affordance, f"one of {list(AFFORDANCES)} or null")
     attributes = list(cfg.features.attributes)

@@ -40,7 +40,10 @@ from graspaff.types import (
 )
 
 if TYPE_CHECKING:
+    from pathlib import Path
+
     import numpy as np
+    from rich.console import Console
 
 PROJECT = "graspaff"
 hookspec = pluggy.HookspecMarker(PROJECT)
@@ -133,6 +136,17 @@ class SendToRobot(Protocol):
 
 
 @runtime_checkable
+class CombinesSweep(Protocol):
+    """A task that combines the results of a multirun's jobs (``graspaff -m task=NAME ...``):
+    :class:`graspaff.sweep.CombineResults` calls ``combine`` once the jobs are done."""
+
+    def combine(self, sweep_dir: Path, console: Console | None) -> dict[str, Any] | None:
+        """Read the jobs' results under ``sweep_dir``, write the combined table there (and
+        print it to ``console``); None when no job left a result."""
+        ...
+
+
+@runtime_checkable
 class Scene(Protocol):
     """A place episodes happen in: the static world is made once, each episode on top of it."""
 
@@ -211,7 +225,7 @@ class GraspaffSpec:
     @hookspec
     def register_send_to_robot(self, register: Register) -> None:
         """Register ``sendToRobot`` implementations (:class:`SendToRobot`).
-        Selected by ``sim.send=NAME``."""
+        Selected by ``send=NAME``."""
 
     @hookspec
     def register_scenes(self, register: Register) -> None:
@@ -230,8 +244,9 @@ class GraspaffSpec:
     @hookspec
     def register_tasks(self, register: Register) -> None:
         """Register tasks; a factory returns a callable ``run(cfg, ctx) -> dict`` where ``cfg``
-        is the whole run config and ``ctx`` a :class:`graspaff.registry.RunContext`.
-        Selected by ``task=NAME``."""
+        is the whole run config and ``ctx`` a :class:`graspaff.registry.RunContext`; one that
+        also has a ``combine`` method (:class:`CombinesSweep`) combines a multirun's jobs.
+        Selected by ``task=NAME``; its settings are the run's ``task`` node."""
 
 
 STAGE_HOOKS: Mapping[str, str] = {

@@ -74,14 +74,16 @@ def _plain(node: Any) -> dict[str, Any]:
 
 
 def send_node(cfg: DictConfig, output_dir: Path, registries: Registries) -> dict[str, Any]:
-    """``cfg.sim`` as a registry node: ``sim.send`` names the implementation, the other keys
-    are its parameters; an implementation with an ``output_dir`` field writes into the run's."""
-    sim = _plain(cfg.sim)
-    name = str(sim.pop("send", "sapien"))
-    impl = registries["send"].get(name)
-    if "output_dir" in {f.name for f in fields(impl.config)}:
-        sim.setdefault("output_dir", str(output_dir))
-    return {"name": name, **sim}
+    """The run's ``send`` node; an implementation with an ``output_dir`` field left null
+    writes into the run's folder."""
+    node = _plain(cfg.send)
+    if not node:
+        names = ", ".join(registries["send"].names()) or "none (install a plugin that has one)"
+        raise ConfigError(f"no send implementation selected (send=NAME); available: {names}")
+    impl = registries["send"].get(str(node["name"]))
+    if "output_dir" in {f.name for f in fields(impl.config)} and node.get("output_dir") is None:
+        node["output_dir"] = str(output_dir)
+    return node
 
 
 def build_stages(cfg: DictConfig, registries: Registries, output_dir: Path) -> Stages:

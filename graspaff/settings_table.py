@@ -30,9 +30,7 @@ END = "<!-- settings-table:end -->"
 SHIPPED_PLUGINS = ("builtin", "perception", "sapien", "naive_bayes")
 
 #: how a kind's implementation is chosen on the command line, where it differs from ``KIND=NAME``
-CHOSEN_BY = {"reasoner": "+reasoner", "scene": "+scene", "send": "sim.send"}
-#: the config node a kind's settings live under, where it is not the kind's name
-NODE = {"send": "sim"}
+CHOSEN_BY = {"reasoner": "+reasoner", "scene": "+scene"}
 
 _FIELD = re.compile(r"^\s+(\w+)\s*:[^#]*?(?:#\s*(.*))?$")
 
@@ -131,7 +129,6 @@ def settings_markdown(registries: Registries, plugins: Collection[str] = SHIPPED
         impls = [impl for impl in registry if impl.plugin in plugins]
         if not impls:
             continue
-        node = NODE.get(kind, kind)
         parts.append(f"### `{kind}`")
         for impl in impls:
             config = impl.config
@@ -139,7 +136,7 @@ def settings_markdown(registries: Registries, plugins: Collection[str] = SHIPPED
             title += f" (plugin `{impl.plugin}`)"
             summary = _summary(config)
             parts.append(f"**{title}**" + (f": {summary}" if summary else ""))
-            rows = [(f"`{node}.{k.strip('`')}`", *rest) for k, *rest in field_rows(config)]
+            rows = [(f"`{kind}.{k.strip('`')}`", *rest) for k, *rest in field_rows(config)]
             parts.append(markdown_table(header, rows) if rows else "No settings.")
     return "\n\n".join(parts) + "\n"
 

@@ -1,22 +1,27 @@
-"""Hydra callback that combines a multirun's per-job results into one table.
+"""Combining a multirun's per-job results: the Hydra callback and the tasks' tables.
 
-At the end of a multirun (``graspaff -m task=zero_shot +reasoner=mln,l1_logistic
-features=visual,categorical``), :class:`CombineResults` reads every job's ``zero_shot.json``
-under the sweep folder and writes one table, rows reasoners and columns feature sets, as
-``combined.json``, ``combined.csv`` and ``combined.md`` in the sweep folder (atomically), and
-prints it.  A sweep of another task, or one whose jobs all failed, writes nothing.
+At the end of a multirun, :class:`CombineResults` finds the tasks the sweep's jobs ran (each
+job's saved ``.hydra/config.yaml``) and calls each task's ``combine(sweep_dir, console)``
+(:class:`graspaff.hookspecs.CombinesSweep`); a task without one is not combined.  The shipped
+tasks combine with the functions here, each writing into the sweep folder (atomically) and
+printing its table:
 
-A sweep of ``task=robot_trials`` (``graspaff -m task=robot_trials
-+reasoner=mln,l1_logistic,decision_tree,svm_kb``, or shards ``trials.shard=0,1,2
-trials.num_shards=3``) is combined from every job's ``robot_trials.json``: jobs of the same
-reasoner and feature set (the shards of one experiment) are merged trial by trial and
-re-aggregated, and one row per (reasoner, features) is written as
-``combined_robot_trials.{json,csv,md}`` with the figure ``combined_robot_trials.png``.
+* ``task=zero_shot`` (``graspaff -m task=zero_shot +reasoner=mln,l1_logistic
+  features=visual,categorical``): every job's ``zero_shot.json`` into one table, rows reasoners
+  and columns feature sets, as ``combined.json``, ``combined.csv`` and ``combined.md``
+  (:func:`write_combined`);
+* ``task=robot_trials`` (``graspaff -m task=robot_trials
+  +reasoner=mln,l1_logistic,decision_tree,svm_kb``, or shards ``task.shard=0,1,2
+  task.num_shards=3``): every job's ``robot_trials.json``; jobs of the same reasoner and feature
+  set (the shards of one experiment) are merged trial by trial and re-aggregated, and one row
+  per (reasoner, features) is written as ``combined_robot_trials.{json,csv,md}`` with the
+  figure ``combined_robot_trials.png`` (:func:`write_combined_trials`);
+* ``task=detection`` (``graspaff -m task=detection
+  +reasoner=mln,l1_logistic,decision_tree,svm_kb features=all_location,categorical``): every
+  job's ``detection.json``, one row per (reasoner, features) with the zero-shot and seen rates,
+  as ``combined_detection.{json,md}`` (:func:`write_combined_detection`).
 
-A sweep of ``task=detection`` (``graspaff -m task=detection
-+reasoner=mln,l1_logistic,decision_tree,svm_kb features=all_location,categorical``) is combined
-from every job's ``detection.json``: one row per (reasoner, features) with the zero-shot and
-seen rates, as ``combined_detection.{json,md}``.
+A sweep whose jobs all failed writes nothing.
 """
 
 from __future__ import annotations
@@ -26,12 +31,16 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import yaml
 from hydra.experimental.callback import Callback
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import OmegaConfBaseException
 from rich.console import Console
 from rich.table import Table
 
 from graspaff.data import write_atomic
+from graspaff.hookspecs import CombinesSweep
+from graspaff.registry import Registries
 
 RESULT_NAME = "zero_shot.json"
 FEATURE_ORDER = ("visual", "categorical", "all_location")
@@ -319,6 +328,26 @@ def write_combined_detection(
     return table
 
 
+def sweep_tasks(sweep_dir: Path, config: DictConfig) -> list[str]:
+    """The tasks the sweep's jobs ran, as their saved configs (``.hydra/config.yaml``, one
+    level down or two) name them, in job-folder order; the sweep config's task where no job
+    saved its config."""
+    names: list[str] = []
+    saved = [*sweep_dir.glob("*/.hydra/config.yaml"), *sweep_dir.glob("*/*/.hydra/config.yaml")]
+    for path in sorted(saved):
+        try:
+            saved_cfg = OmegaConf.load(path)
+        except (OSError, ValueError, yaml.YAMLError, OmegaConfBaseException):
+            continue
+        task = saved_cfg.get("task") if isinstance(saved_cfg, DictConfig) else None
+        name = task.get("name") if isinstance(task, DictConfig) else None
+        if isinstance(name, str) and name not in names:
+            names.append(name)
+    if not names and isinstance(config.get("task"), DictConfig):
+        names.append(str(config.task.name))
+    return names
+
+
 class CombineResults(Callback):
     """``hydra.callbacks.combine`` (conf/config.yaml): see the module docstring."""
 
@@ -330,8 +359,21 @@ class CombineResults(Callback):
             return
         if sweep_dir.is_dir():
             from graspaff.cli import wide_console
+            from graspaff.plugins import load_registries
 
-            console = wide_console()
-            write_combined(sweep_dir, console)
-            write_combined_trials(sweep_dir, console)
-            write_combined_detection(sweep_dir, console)
+            combine_sweep(
+                sweep_dir, sweep_tasks(sweep_dir, config), load_registries(), wide_console()
+            )
+
+
+def combine_sweep(
+    sweep_dir: Path, tasks: Sequence[str], registries: Registries, console: Console | None = None
+) -> dict[str, dict[str, Any] | None]:
+    """Each of ``tasks`` that has a ``combine`` method combines the jobs under ``sweep_dir``;
+    {task: its combined table (None: no results)}."""
+    combined = {}
+    for name in tasks:
+        task = registries["task"].build(name)
+        if isinstance(task, CombinesSweep):
+            combined[name] = task.combine(sweep_dir, console)
+    return combined

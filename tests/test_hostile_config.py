@@ -36,7 +36,6 @@ BAD = [
     (["dataset.seed=-3"], r"dataset.seed=-3: expected a seed of 0 or more"),
     (["seed=-1"], r"seed=-1: expected a seed of 0 or more"),
     (["seeds=[0,-2]"], r"seeds=\[0, -2\]"),
-    (["region=99"], r"region=99: expected one of \[1, 2, 3\] or null"),
     (["tries.max=0"], r"tries.max=0: expected a whole number of at least 1"),
     (["tries.per_region=0"], r"tries.per_region=0: expected a whole number of at least 1"),
     (["affordance=to_fly"], r"affordance='to_fly': expected one of \['to_clean'"),
@@ -60,11 +59,13 @@ BAD = [
     (["select.pik=task"], r"select.pik: select 'best' has no field 'pik'.*did you mean 'pick'"),
     (["+reasoner=mnl"], r"unknown reasoner 'mnl'.*did you mean 'mln'\?"),
     (["select=bset"], r"unknown select 'bset'.*did you mean 'best'\?"),
-    (["query.top_k=0"], r"top_k"),
-    (["task=robot_trials", "trials.per_class=0"], r"trials.per_class must be at least 1"),
-    (["task=robot_trials", "trials.classes=[teapot]"], r"trials.classes: 'teapot' is not a"),
-    (["task=robot_trials", "trials.scenes=[moon]"], r"trials.scenes: unknown scene 'moon'"),
-    (["task=robot_trials", "trials.shard=3", "trials.num_shards=3"], r"shard"),
+    (["task=query", "task.top_k=0"], r"task.top_k must be at least 1"),
+    (["task=query", "task.shap=cube"], r"task 'query' has no field 'shap'.*did you mean 'shape'"),
+    (["task=robot_trials", "task.per_class=0"], r"task.per_class must be at least 1"),
+    (["task=robot_trials", "task.classes=[teapot]"], r"task.classes: 'teapot' is not a"),
+    (["task=robot_trials", "task.scenes=[moon]"], r"task.scenes: unknown scene 'moon'"),
+    (["task=robot_trials", "task.shard=3", "task.num_shards=3"], r"shard"),
+    (["task=robot_trials", "task.per_clas=3"], r"task 'robot_trials' has no field 'per_clas'"),
     (["task=zero_shot", "seeds=[]"], r"zero_shot: seeds is empty"),
     (["task=zero_shot", "task.test_fraction=1.5"], r"test_fraction must lie in \(0, 1\)"),
     (["dataset.path=/nowhere/at/all"], r"/nowhere/at/all: no such file or folder"),
@@ -96,5 +97,5 @@ def test_a_bad_dataset_path_is_named(tmp_path: Path, content: bytes, message: st
 
 
 def test_the_good_settings_run(tmp_path: Path) -> None:
-    result = run(tmp_path, "+reasoner=l1_logistic", "dataset.noise=0", "region=2", "seed=0")
+    result = run(tmp_path, "task=query", "+reasoner=l1_logistic", "dataset.noise=0", "task.top_k=3")
     assert result["ranked"]

@@ -35,7 +35,7 @@ def compose_cfg(*overrides: str):
     [n for n in ("l1_logistic", "decision_tree", "mln", "svm_kb") if n in REGISTRIES["reasoner"]],
 )
 def test_query_ranks_pairs_and_writes_json(tmp_path, name) -> None:
-    cfg = compose_cfg("task=query", f"+reasoner={name}", "query.top_k=5", *SMALL)
+    cfg = compose_cfg("task=query", f"+reasoner={name}", "task.top_k=5", *SMALL)
     console = Console(record=True, width=120)
     result = run_task(cfg, REGISTRIES, tmp_path, console)
     saved = json.loads((tmp_path / "query.json").read_text())
@@ -59,7 +59,7 @@ def test_query_ranks_pairs_and_writes_json(tmp_path, name) -> None:
 
 def test_feature_set_limits_the_evidence(tmp_path) -> None:
     cfg = compose_cfg(
-        "task=query", "+reasoner=l1_logistic", "features=categorical", "query.shape=null", *SMALL
+        "task=query", "+reasoner=l1_logistic", "features=categorical", "task.shape=null", *SMALL
     )
     result = run_task(cfg, REGISTRIES, tmp_path, QUIET)
     assert result["evidence"] == {"category": "crockery"}
@@ -67,7 +67,7 @@ def test_feature_set_limits_the_evidence(tmp_path) -> None:
 
 
 def test_unknown_value_lists_the_vocabulary(tmp_path) -> None:
-    cfg = compose_cfg("task=query", "+reasoner=l1_logistic", "query.material=unobtainium", *SMALL)
+    cfg = compose_cfg("task=query", "+reasoner=l1_logistic", "task.material=unobtainium", *SMALL)
     with pytest.raises(UnknownAttributeValue) as info:
         run_task(cfg, REGISTRIES, tmp_path, QUIET)
     assert isinstance(info.value, GraspaffError)
@@ -83,11 +83,11 @@ def test_query_from_the_command_line(tmp_path) -> None:
         "graspaff",
         "task=query",
         "+reasoner=l1_logistic",
-        "query.shape=cube",
-        "query.material=cardboard",
-        "query.texture=smooth",
-        "query.category=work_tool",
-        "query.location=office",
+        "task.shape=cube",
+        "task.material=cardboard",
+        "task.texture=smooth",
+        "task.category=work_tool",
+        "task.location=office",
         f"hydra.run.dir={tmp_path}",
     ]
     args += [f"dataset.path={SHARED}"] if SHARED.exists() else SMALL
@@ -96,7 +96,7 @@ def test_query_from_the_command_line(tmp_path) -> None:
     saved = json.loads((tmp_path / "query.json").read_text())
     assert saved["ranked"] and saved["evidence"]["shape"] == "cube"
     bad = subprocess.run(
-        [*args[:4], "query.location=moon", f"hydra.run.dir={tmp_path}/bad", *SMALL],
+        [*args[:4], "task.location=moon", f"hydra.run.dir={tmp_path}/bad", *SMALL],
         capture_output=True,
         text=True,
         timeout=120,
@@ -124,7 +124,7 @@ def test_scored_query_values_are_soft_evidence(tmp_path) -> None:
     ]
     answers: dict[str, dict] = {}
     for shape in ("cylinder", "cube", "'cylinder:0.5,cube:0.5'"):
-        cfg = compose_cfg(*base, f"query.shape={shape}")
+        cfg = compose_cfg(*base, f"task.shape={shape}")
         answers[shape] = run_task(cfg, REGISTRIES, tmp_path / str(len(answers)), QUIET)
     soft = answers["'cylinder:0.5,cube:0.5'"]
     assert soft["evidence"]["shape"] == {"cylinder": 0.5, "cube": 0.5}
@@ -134,6 +134,6 @@ def test_scored_query_values_are_soft_evidence(tmp_path) -> None:
             answers["cube"]["affordances"][affordance],
         )
         assert p == pytest.approx(0.5 * a + 0.5 * b, abs=1e-9)  # Jeffrey's rule: the mixture
-    cfg = compose_cfg(*base, "query.shape='cylinder:0.5,unobtainium:0.5'")
+    cfg = compose_cfg(*base, "task.shape='cylinder:0.5,unobtainium:0.5'")
     with pytest.raises(UnknownAttributeValue):
         run_task(cfg, REGISTRIES, tmp_path / "bad", QUIET)

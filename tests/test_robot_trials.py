@@ -23,7 +23,7 @@ from graspaff.metrics import mesh_region_points
 from graspaff.plugins import get_plugin_manager, load_registries
 from graspaff.registry import ConfigError, Registries, RunContext
 from graspaff.sweep import combine_trials, write_combined_trials
-from graspaff.tasks.robot_trials import RobotTrialsConfig, RobotTrialsTask
+from graspaff.tasks.robot_trials import RobotTrialsTask
 from graspaff.trials.aggregate import aggregate, summarise, trials_csv
 from graspaff.trials.plan import plan_trials, shard
 from graspaff.types import (
@@ -278,30 +278,33 @@ class FakePlugin:
 def fake_run(tmp_path: Path, plugin: FakePlugin, **trials: Any) -> tuple[dict, DictConfig]:
     pm = get_plugin_manager([graspaff.builtin, plugin], entry_points=False)
     registries: Registries = load_registries(pm)
+    task = {
+        "name": "robot_trials",
+        "classes": ["mug", "book"],
+        "per_class": 3,
+        "jobs": 1,
+        "figures": False,
+        "compare": ["l1_logistic:categorical"],
+        **trials,
+    }
     cfg = OmegaConf.merge(
         OmegaConf.structured(GraspaffConfig),
         {
-            "task": {"name": "robot_trials"},
+            "task": task,
             "reasoner": {"name": "l1_logistic"},
             "scene": {"name": "office"},
             "perception": {"name": "fake"},
             "regions": {"name": "fake"},
             "select": {"name": "best"},
             "grasp_pose": {"name": "fake"},
-            "sim": {"send": "fake"},
+            "send": {"name": "fake"},
             "dataset": {"name": "embedded", "n_worlds": 300},
-            "trials": {
-                "classes": ["mug", "book"],
-                "per_class": 3,
-                "jobs": 1,
-                "figures": False,
-                "compare": ["l1_logistic:categorical"],
-                **trials,
-            },
         },
     )
     assert isinstance(cfg, DictConfig)
-    doc = RobotTrialsTask(RobotTrialsConfig())(cfg, RunContext(registries, tmp_path, None))
+    run = registries["task"].build(task)
+    assert isinstance(run, RobotTrialsTask)
+    doc = run(cfg, RunContext(registries, tmp_path, None))
     return doc, cfg
 
 
@@ -340,7 +343,7 @@ def test_the_seen_protocol_fits_one_kb_on_every_class(tmp_path: Path) -> None:
     assert {t["kb"]["held_out"] for t in doc["trials"]} == {None}
     assert all("every class (seen)" in t["kb"]["source"] for t in doc["trials"])
     assert doc["oracle"] == []
-    with pytest.raises(ConfigError, match=r"trials.protocol='both': expected zero_shot or seen"):
+    with pytest.raises(ConfigError, match=r"task.protocol='both': expected zero_shot or seen"):
         fake_run(tmp_path / "bad", FakePlugin(), protocol="both")
 
 
@@ -430,9 +433,9 @@ def test_a_tiny_real_run_in_the_simulator(tmp_path: Path) -> None:
         *CLI,
         "task=robot_trials",
         "+reasoner=l1_logistic",
-        "trials.classes=[box]",
-        "trials.per_class=1",
-        "trials.compare=[l1_logistic:categorical]",
+        "task.classes=[box]",
+        "task.per_class=1",
+        "task.compare=[l1_logistic:categorical]",
         f"hydra.run.dir={run}",
     ]
     done = subprocess.run(args, capture_output=True, text=True, timeout=240, cwd=tmp_path)
@@ -467,13 +470,13 @@ def test_shards_run_through_the_submitit_local_launcher(tmp_path: Path) -> None:
         "hydra.launcher.timeout_min=5",
         "+reasoner=l1_logistic",
         "perception=oracle",
-        "sim.send=dry_run",
-        "trials.classes=[box]",
-        "trials.per_class=2",
-        "trials.compare=[]",
-        "trials.figures=false",
-        "trials.shard=0,1",
-        "trials.num_shards=2",
+        "send=dry_run",
+        "task.classes=[box]",
+        "task.per_class=2",
+        "task.compare=[]",
+        "task.figures=false",
+        "task.shard=0,1",
+        "task.num_shards=2",
         f"hydra.sweep.dir={sweep}",
     ]
     done = subprocess.run(args, capture_output=True, text=True, timeout=300, cwd=tmp_path)

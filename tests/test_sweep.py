@@ -1,21 +1,46 @@
-"""The multirun callback that combines the zero-shot jobs into one table."""
+"""The multirun callback: it finds the tasks the jobs ran and calls each task's combine; the
+zero-shot jobs' combined table."""
 
 from __future__ import annotations
 
 import json
 import subprocess
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
 from omegaconf import OmegaConf
 
-from graspaff.sweep import CombineResults, collect, combine, to_markdown, write_combined
+import graspaff.builtin
+from graspaff.hookspecs import Register, hookimpl
+from graspaff.plugins import get_plugin_manager, load_registries
+from graspaff.sweep import (
+    CombineResults,
+    collect,
+    combine,
+    combine_sweep,
+    sweep_tasks,
+    to_markdown,
+    write_combined,
+)
+
+
+@dataclass
+class Empty:
+    pass
+
+
+def saved_config(folder: Path, task: str) -> None:
+    """The job config Hydra saves in a job folder."""
+    (folder / ".hydra").mkdir(parents=True)
+    (folder / ".hydra" / "config.yaml").write_text(f"task:\n  name: {task}\nseed: 0\n")
 
 
 def fake_job(sweep: Path, job: str, reasoner: str, features: str, mean: float) -> None:
     folder = sweep / job
     folder.mkdir(parents=True)
+    saved_config(folder, "zero_shot")
     (folder / "zero_shot.json").write_text(
         json.dumps(
             {
@@ -57,6 +82,45 @@ def test_nothing_to_combine_writes_nothing(tmp_path) -> None:
     assert write_combined(tmp_path) is None
     CombineResults().on_multirun_end(OmegaConf.create({}))
     assert not list(tmp_path.iterdir())
+
+
+def test_the_tasks_of_a_sweep_are_those_its_jobs_ran(tmp_path) -> None:
+    for job, task in (("0", "detection"), ("1", "zero_shot"), ("2", "detection")):
+        saved_config(tmp_path / job, task)
+    (tmp_path / "3" / ".hydra").mkdir(parents=True)
+    (tmp_path / "3" / ".hydra" / "config.yaml").write_text("task: [not, a, node")  # skipped
+    sweep = OmegaConf.create({"task": {"name": "pipeline"}})
+    assert sweep_tasks(tmp_path, sweep) == ["detection", "zero_shot"]
+    assert sweep_tasks(tmp_path / "3", sweep) == ["pipeline"]  # no job saved its config
+
+
+def test_each_task_combines_its_own_jobs_and_a_task_without_combine_is_left(tmp_path) -> None:
+    calls: list[Path] = []
+
+    class Tally:
+        def __init__(self, config: object) -> None: ...
+
+        def __call__(self, cfg: object, ctx: object) -> dict:
+            return {}
+
+        def combine(self, sweep_dir: Path, console: object) -> dict:
+            calls.append(sweep_dir)
+            return {"jobs": 2}
+
+    class Plugin:
+        @hookimpl
+        def register_tasks(self, register: Register) -> None:
+            register("tally", Tally, Empty)
+
+    registries = load_registries(
+        get_plugin_manager([graspaff.builtin, Plugin()], entry_points=False)
+    )
+    fake_job(tmp_path, "0", "mln", "visual", 0.70)
+    got = combine_sweep(tmp_path, ["tally", "zero_shot", "pipeline"], registries)
+    assert calls == [tmp_path] and got["tally"] == {"jobs": 2}
+    assert got["zero_shot"] is not None and "pipeline" not in got
+    assert (tmp_path / "combined.json").exists()
+    assert not (tmp_path / "combined_robot_trials.json").exists()
 
 
 @pytest.mark.slow

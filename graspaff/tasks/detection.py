@@ -41,6 +41,7 @@ from typing import Any
 
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
+from rich.console import Console
 from rich.table import Table
 
 from graspaff.catalogue import Catalogue, ObjectClass, instance_weights, load_catalogue
@@ -48,6 +49,7 @@ from graspaff.data import embedded_worlds, write_atomic
 from graspaff.hookspecs import SemanticRelation
 from graspaff.metrics import SHAPE_CONTEXT, SHAPE_CONTEXTS, wilson_interval
 from graspaff.registry import ConfigError, RunContext
+from graspaff.sweep import write_combined_detection
 from graspaff.types import Labels, Selection
 
 RESULT_FILE = "detection.json"
@@ -166,6 +168,12 @@ class DetectionTask:
 
     def __init__(self, config: DetectionConfig) -> None:
         self.config = config
+
+    @staticmethod
+    def combine(sweep_dir: Path, console: Console | None) -> dict[str, Any] | None:
+        """The sweep's ``detection.json`` files, a row per (reasoner, features):
+        :func:`graspaff.sweep.write_combined_detection`."""
+        return write_combined_detection(sweep_dir, console)
 
     def __call__(self, cfg: DictConfig, ctx: RunContext) -> dict[str, Any]:
         protocols = list(self.config.protocols)

@@ -34,10 +34,10 @@ from graspaff.registry import RunContext
 
 @dataclass
 class PipelineConfig:
-    """``task=pipeline``.  ``top``: rows of GA_r printed and drawn."""
+    """``task=pipeline``."""
 
-    top: int = 5
-    figure: bool = True
+    top: int = 5  # rows of GA_r printed and drawn in scene.png
+    figure: bool = True  # write scene.png
 
 
 class PipelineTask:
@@ -86,7 +86,7 @@ class PipelineTask:
                 outcome.regions,
                 outcome.ga_r,
                 outcome.selection,
-                top=3,
+                top=self.config.top,
                 title=f"{record['object']} in the {record['scene']}",
                 outcome=(
                     "grasped"

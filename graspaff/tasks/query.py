@@ -1,14 +1,14 @@
 """``task=query``: ask the knowledge base about one object (paper Table III).
 
-``graspaff task=query +reasoner=mln query.shape=cylinder query.material=glass
-query.texture=smooth query.category=crockery query.location=kitchen`` fits the reasoner on the
+``graspaff task=query +reasoner=mln task.shape=cylinder task.material=glass
+task.texture=smooth task.category=crockery task.location=kitchen`` fits the reasoner on the
 run's dataset (only the attributes of ``features``), and prints the (affordance, region,
 probability) list, most probable first, with the marginal P(affordance) and, where the reasoner
 gives one, an explanation (for ``mln``: the formulas that contributed most).  ``query.json`` in
 the run folder holds the same, written atomically.
 
 An attribute left ``null`` is not observed.  A value may carry scores, as a perception stage's
-labels do: ``'query.shape="cylinder:0.7,cone:0.3"'`` (quoted for Hydra); the reasoner then gets
+labels do: ``'task.shape="cylinder:0.7,cone:0.3"'`` (quoted for Hydra); the reasoner then gets
 those scores (for ``mln``/``svm_kb``: soft evidence, see :mod:`graspaff.reasoners.mln`).  A
 value outside the dataset's vocabulary fails with
 :class:`graspaff.reasoners.common.UnknownAttributeValue`, which lists the known values.
@@ -37,12 +37,20 @@ RESULT_FILE = "query.json"
 
 @dataclass
 class QueryTaskConfig:
-    """``task=query``.  The evidence itself is the root ``query.*`` node."""
+    """``task=query``: the attributes given by hand (null: not observed) and the rows printed."""
+
+    shape: str | None = "cylinder"
+    material: str | None = "glass"
+    texture: str | None = "smooth"
+    category: str | None = "crockery"
+    location: str | None = "kitchen"
+    top_k: int = 10  # (affordance, region) rows printed and written
 
 
-def query_evidence(query: Mapping[str, Any]) -> dict[str, str]:
-    """The observed attributes of a ``query`` config node (those not null)."""
-    return {a: str(query[a]) for a in ATTRIBUTES if query.get(a) is not None}
+def query_evidence(query: QueryTaskConfig) -> dict[str, str]:
+    """The observed attributes of a query (those not null)."""
+    given = {a: getattr(query, a) for a in ATTRIBUTES}
+    return {a: str(v) for a, v in given.items() if v is not None}
 
 
 def parse_scores(attribute: str, text: str) -> dict[str, float]:
@@ -58,12 +66,12 @@ def parse_scores(attribute: str, text: str) -> dict[str, float]:
             p = -1.0
         if not value.strip() or not p >= 0:
             raise ConfigError(
-                f"query.{attribute}: expected 'value' or 'value:score,value:score' with scores "
+                f"task.{attribute}: expected 'value' or 'value:score,value:score' with scores "
                 f">= 0, got {text!r}"
             )
         scores[value.strip()] = p
     if not sum(scores.values()) > 0:
-        raise ConfigError(f"query.{attribute}: the scores of {text!r} are all zero")
+        raise ConfigError(f"task.{attribute}: the scores of {text!r} are all zero")
     return scores
 
 
@@ -93,11 +101,11 @@ class QueryTask:
         self.config = config
 
     def __call__(self, cfg: DictConfig, ctx: RunContext) -> dict[str, Any]:
-        top_k = int(cfg.query.top_k)
+        top_k = self.config.top_k
         if top_k < 1:
-            raise ConfigError(f"query.top_k must be at least 1, got {top_k}")
+            raise ConfigError(f"task.top_k must be at least 1, got {top_k}")
         attributes = [str(a) for a in cfg.features.attributes]
-        evidence = query_evidence(cfg.query)
+        evidence = query_evidence(self.config)
         ds = cfg.dataset
         worlds, source = resolve_worlds(
             ds.name, ds.path, n_worlds=ds.n_worlds, seed=ds.seed, noise=ds.noise

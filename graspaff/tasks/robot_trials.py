@@ -1,6 +1,6 @@
 """``task=robot_trials``: the paper's robot experiment (Table II) in simulation.
 
-``graspaff task=robot_trials +reasoner=mln`` runs Algorithm 1 ``trials.per_class`` times (25)
+``graspaff task=robot_trials +reasoner=mln`` runs Algorithm 1 ``task.per_class`` times (25)
 on each of the 16 robot-test classes (400 trials), set in the kitchen, dining room and office
 (:mod:`graspaff.trials.plan`), with a knowledge base that never saw the trial's class
 (:mod:`graspaff.trials.runner`).  It reports, per shape context, affordance detection %, the
@@ -8,15 +8,16 @@ chosen region's d_h, grasp success % and their average beside the paper's number
 (:mod:`graspaff.trials.aggregate`), and writes into the run dir:
 
 * ``trials/<class>-<scene>-<k>.json`` (and ``.png``, the scene figure) per trial, atomically;
-  a re-run with the same ``hydra.run.dir`` (or ``trials.dir``) skips the valid ones and runs
+  a re-run with the same ``hydra.run.dir`` (or ``task.dir``) skips the valid ones and runs
   again the missing, corrupt or stale ones;
 * ``robot_trials.json`` (``per_shape``, ``overall``, ``trials``, ...), ``robot_trials.csv``
   (one row per trial), ``robot_trials_table.csv`` and ``.md`` (the per-shape table);
 * ``fig5_weights.png`` (GA_r averaged per shape context) and ``table2.png`` (the results).
 
-Trials run in ``trials.jobs`` local processes (joblib), one object class per task; at cluster
-scale, shards (``trials.shard=i trials.num_shards=n``) run as a Hydra multirun through the
-submitit launcher and :class:`graspaff.sweep.CombineResults` merges them.
+Trials run in ``task.jobs`` local processes (joblib), one object class per task; at cluster
+scale, shards (``task.shard=i task.num_shards=n``) run as a Hydra multirun through the
+submitit launcher and :meth:`RobotTrialsTask.combine` (called by
+:class:`graspaff.sweep.CombineResults`) merges them.
 """
 
 from __future__ import annotations
@@ -24,11 +25,12 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
+from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from graspaff.catalogue import load_catalogue
@@ -38,6 +40,7 @@ from graspaff.files import remove_stale_temporaries
 from graspaff.metrics import SHAPE_CONTEXT
 from graspaff.progress import ProgressLog
 from graspaff.registry import ConfigError, RunContext
+from graspaff.sweep import write_combined_trials
 from graspaff.trials.aggregate import (
     PAPER_AVG,
     PAPER_DETECTION,
@@ -58,13 +61,38 @@ RESULT_NAME = "robot_trials.json"
 
 @dataclass
 class RobotTrialsConfig:
-    """``task=robot_trials``; the experiment's own settings are under ``trials.``."""
+    """``task=robot_trials`` (paper Table II).
 
+    ``per_class`` trials of each robot-test class (``classes``: a subset; empty: all 16), spread
+    over ``scenes`` where the class is found; ``jobs`` local worker processes; shard ``shard`` of
+    ``num_shards`` (cluster runs); ``dir``: where the per-trial files go (None: the run dir's
+    ``trials/``); ``compare``: extra KBs scored on the same perceived labels, as
+    ``REASONER[:FEATURES]`` (detection and d_h only); ``figures``: a scene figure per trial with
+    the ``top`` GA_r labels; ``protocol``: ``zero_shot`` (each class's KB learns from the other
+    classes' worlds) or ``seen`` (one KB learns from worlds of every class, generator seed
+    ``dataset.seed + 1``).
+    """
+
+    per_class: int = 25  # trials per object class
+    protocol: str = "zero_shot"  # zero_shot or seen
+    classes: list[str] = field(default_factory=list)  # robot-test classes (empty: all 16)
+    scenes: list[str] = field(default_factory=lambda: ["kitchen", "dining_room", "office"])
+    jobs: int = 2  # local worker processes
+    shard: int = 0  # this run's shard of num_shards
+    num_shards: int = 1
+    dir: str | None = None  # per-trial files (null: the run dir's trials/)
+    compare: list[str] = field(default_factory=lambda: ["l1_logistic", "l1_logistic:categorical"])
+    figures: bool = True  # a scene figure per trial
     top: int = 3  # GA_r labels drawn per scene figure
 
 
 def _units(
-    cfg: DictConfig, todo: Sequence[TrialSpec], trials_dir: Path, out: Path, fp: str
+    cfg: DictConfig,
+    settings: RobotTrialsConfig,
+    todo: Sequence[TrialSpec],
+    trials_dir: Path,
+    out: Path,
+    fp: str,
 ) -> list[Unit]:
     plain = OmegaConf.to_container(cfg, resolve=True)
     assert isinstance(plain, dict)
@@ -72,7 +100,15 @@ def _units(
     for spec in todo:
         by_class.setdefault(spec.object_class, []).append(spec)
     return [
-        Unit({str(k): v for k, v in plain.items()}, name, specs, str(trials_dir), str(out), fp)
+        Unit(
+            {str(k): v for k, v in plain.items()},
+            settings,
+            name,
+            specs,
+            str(trials_dir),
+            str(out),
+            fp,
+        )
         for name, specs in by_class.items()
     ]
 
@@ -85,8 +121,8 @@ def _run_parallel(units: Sequence[Unit], jobs: int) -> Iterator[list[dict[str, A
         yield from parallel(delayed(run_unit)(u) for u in units)
 
 
-def kb_note(cfg: DictConfig) -> str:
-    if uses_embedded(cfg) and cfg.trials.protocol == "seen":
+def kb_note(cfg: DictConfig, protocol: str) -> str:
+    if uses_embedded(cfg) and protocol == "seen":
         return "embedded catalogue, seen protocol: one KB fitted on worlds of every class"
     if uses_embedded(cfg):
         return "embedded catalogue: one KB per class, fitted on worlds of every other class"
@@ -97,10 +133,14 @@ def kb_note(cfg: DictConfig) -> str:
 
 
 def summary_doc(
-    cfg: DictConfig, records: Sequence[dict[str, Any]], complete: bool, extra: dict[str, Any]
+    cfg: DictConfig,
+    settings: RobotTrialsConfig,
+    records: Sequence[dict[str, Any]],
+    complete: bool,
+    extra: dict[str, Any],
 ) -> dict[str, Any]:
     table = aggregate(records)
-    compare = {str(name): compare_summary(records, str(name)) for name in cfg.trials.compare}
+    compare = {name: compare_summary(records, name) for name in settings.compare}
     return {
         "per_shape": table["per_shape"],
         "overall": table["overall"],
@@ -113,11 +153,11 @@ def summary_doc(
         "shape_context_of": dict(SHAPE_CONTEXT),
         "reasoner": str(cfg.reasoner.name),
         "features": str(cfg.features.name),
-        "kb": kb_note(cfg),
-        "protocol": str(cfg.trials.protocol),
+        "kb": kb_note(cfg, settings.protocol),
+        "protocol": settings.protocol,
         "oracle": sorted({str(o) for r in records for o in r.get("oracle", [])}),
-        "shard": int(cfg.trials.shard),
-        "num_shards": int(cfg.trials.num_shards),
+        "shard": settings.shard,
+        "num_shards": settings.num_shards,
         "complete": complete,
         **extra,
         "trials": list(records),
@@ -128,24 +168,30 @@ class RobotTrialsTask:
     def __init__(self, config: RobotTrialsConfig) -> None:
         self.config = config
 
+    @staticmethod
+    def combine(sweep_dir: Path, console: Console | None) -> dict[str, Any] | None:
+        """The sweep's ``robot_trials.json`` files (shards merged), a row per (reasoner,
+        features): :func:`graspaff.sweep.write_combined_trials`."""
+        return write_combined_trials(sweep_dir, console)
+
     def __call__(self, cfg: DictConfig, ctx: RunContext) -> dict[str, Any]:
-        t = cfg.trials
+        t = self.config
         if t.protocol not in ("zero_shot", "seen"):
-            raise ConfigError(f"trials.protocol={t.protocol!r}: expected zero_shot or seen")
+            raise ConfigError(f"task.protocol={t.protocol!r}: expected zero_shot or seen")
         t_start = time.perf_counter()
         specs = shard(
             plan_trials(
                 load_catalogue(),
-                int(t.per_class),
+                t.per_class,
                 classes=list(t.classes),
                 scenes=list(t.scenes),
                 seed=int(cfg.seed),
             ),
-            int(t.shard),
-            int(t.num_shards),
+            t.shard,
+            t.num_shards,
         )
         trials_dir = Path(t.dir).expanduser() if t.dir else ctx.output_dir / "trials"
-        fp = fingerprint(cfg, [str(c) for c in t.compare])
+        fp = fingerprint(cfg, t.compare, t.protocol)
         store = TrialStore(trials_dir, fp)
         if trials_dir.is_dir():
             remove_stale_temporaries(trials_dir)  # left by a run killed mid-write
@@ -154,21 +200,22 @@ class RobotTrialsTask:
         if console is not None:
             console.print(
                 f"[bold]robot trials[/]: {len(specs)} trials ({len(scan.done)} already done) with "
-                f"KB {cfg.reasoner.name} on features {cfg.features.name}; {kb_note(cfg)}"
+                f"KB {cfg.reasoner.name} on features {cfg.features.name}; "
+                f"{kb_note(cfg, t.protocol)}"
             )
             for trial_id, why in scan.invalid.items():
                 console.print(
                     f"[yellow]trial file {trial_id}.json is invalid ({why}): running it again[/]"
                 )
         todo = [s for s in specs if s.id not in scan.done]
-        units = _units(cfg, todo, trials_dir, ctx.output_dir, fp)
+        units = _units(cfg, t, todo, trials_dir, ctx.output_dir, fp)
         fresh: dict[str, dict[str, Any]] = {}
         extra: dict[str, Any] = {
             "trials_dir": str(trials_dir),
             "fingerprint": fp,
             "invalid_on_resume": scan.invalid,
         }
-        jobs = max(1, min(int(t.jobs), len(units)))
+        jobs = max(1, min(t.jobs, len(units)))
         try:
             with Progress(
                 TextColumn("{task.description}"),
@@ -239,7 +286,7 @@ class RobotTrialsTask:
         complete: bool,
         extra: dict[str, Any],
     ) -> dict[str, Any]:
-        doc = summary_doc(cfg, records, complete, extra)
+        doc = summary_doc(cfg, self.config, records, complete, extra)
         out = ctx.output_dir
         write_atomic(out / RESULT_NAME, json.dumps(doc, indent=1, default=float))
         write_atomic(out / "robot_trials.csv", trials_csv(records))

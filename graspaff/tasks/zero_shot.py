@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
+from rich.console import Console
 from rich.table import Table
 
 from graspaff.data import resolve_worlds, split_by_signature, write_atomic
@@ -39,6 +40,7 @@ from graspaff.hookspecs import SemanticRelation
 from graspaff.progress import ProgressLog
 from graspaff.reasoners.common import labels_of, mean_affordance_auc
 from graspaff.registry import ConfigError, RunContext
+from graspaff.sweep import write_combined
 from graspaff.types import World
 
 RESULT_FILE = "zero_shot.json"
@@ -112,6 +114,12 @@ class ZeroShotTask:
 
     def __init__(self, config: ZeroShotConfig) -> None:
         self.config = config
+
+    @staticmethod
+    def combine(sweep_dir: Path, console: Console | None) -> dict[str, Any] | None:
+        """The sweep's ``zero_shot.json`` files as one table (rows reasoners, columns feature
+        sets): :func:`graspaff.sweep.write_combined`."""
+        return write_combined(sweep_dir, console)
 
     def __call__(self, cfg: DictConfig, ctx: RunContext) -> dict[str, Any]:
         if not 0.0 < self.config.test_fraction < 1.0:

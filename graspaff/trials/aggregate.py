@@ -2,7 +2,7 @@
 
 Per record: ``detection`` (bool: the expected task), ``acceptable`` and ``pair`` (bools),
 ``d_h`` (float in [0, 1]; a trial that chose no region counts 1.0), ``grasp`` (bool; None
-where the run did not execute, e.g. ``sim.send=dry_run``).  Per shape context, in %:
+where the run did not execute, e.g. ``send=dry_run``).  Per shape context, in %:
 
 - ``detection = 100 * mean(detection)``; ``acceptable`` and ``pair`` likewise;
 - ``grasp``: the paper's, over the executed trials whose task was detected;

@@ -50,18 +50,14 @@ def plan_trials(
     """Every trial of the experiment, class by class (catalogue order)."""
     for s in scenes:
         if s not in SCENE_LOCATIONS:
-            raise ConfigError(
-                f"trials.scenes: unknown scene {s!r}; expected {list(SCENE_LOCATIONS)}"
-            )
+            raise ConfigError(f"task.scenes: unknown scene {s!r}; expected {list(SCENE_LOCATIONS)}")
     robot = catalogue.robot_test_classes()
     names = [c.name for c in robot]
     for name in classes:
         if name not in names:
-            raise ConfigError(
-                f"trials.classes: {name!r} is not a robot-test class; expected {names}"
-            )
+            raise ConfigError(f"task.classes: {name!r} is not a robot-test class; expected {names}")
     if per_class < 1:
-        raise ConfigError(f"trials.per_class must be at least 1, got {per_class}")
+        raise ConfigError(f"task.per_class must be at least 1, got {per_class}")
     specs = []
     for ci, cls in enumerate(robot):
         if classes and cls.name not in classes:
@@ -77,7 +73,7 @@ def plan_trials(
 def shard(specs: Sequence[TrialSpec], index: int, count: int) -> list[TrialSpec]:
     """Shard ``index`` of ``count``: every ``count``-th trial, so each shard sees every class."""
     if count < 1 or not 0 <= index < count:
-        raise ConfigError(f"trials.shard must be in [0, trials.num_shards); got {index} of {count}")
+        raise ConfigError(f"task.shard must be in [0, task.num_shards); got {index} of {count}")
     return [s for i, s in enumerate(specs) if i % count == index]
 
 

@@ -26,7 +26,7 @@ import traceback
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import yaml
@@ -52,6 +52,9 @@ from graspaff.trials.plan import TrialSpec, shape_context
 from graspaff.trials.store import RECORD_VERSION, TrialStore
 from graspaff.types import ATTRIBUTES, CameraFrame, GraspAffordance, Labels, Regions
 
+if TYPE_CHECKING:
+    from graspaff.tasks.robot_trials import RobotTrialsConfig
+
 #: d_h below which the chosen region counts as the region the gripper closed on.
 DH_SUCCESS = 0.2
 
@@ -72,7 +75,7 @@ def features_of(name: str) -> list[str]:
         return [str(a) for a in data["attributes"]]
     if "+" in name or name in ATTRIBUTES:
         return name.split("+")
-    raise ConfigError(f"trials.compare: unknown feature set {name!r} (conf/features/{name}.yaml)")
+    raise ConfigError(f"task.compare: unknown feature set {name!r} (conf/features/{name}.yaml)")
 
 
 def parse_compare(spec: str, default_features: Sequence[str]) -> tuple[str, list[str]]:
@@ -87,12 +90,13 @@ def fit_held_out(
     reasoner: Any,
     attributes: Sequence[str],
     held_out: str,
+    protocol: str = "zero_shot",
 ) -> tuple[SemanticRelation, dict[str, Any]]:
-    """``reasoner`` fitted without ``held_out`` (embedded data, ``trials.protocol=zero_shot``),
-    on every class (``seen``, generator seed ``dataset.seed + 1``), or on the authors' data."""
+    """``reasoner`` fitted without ``held_out`` (embedded data, ``protocol`` ``zero_shot``), on
+    every class (``seen``, generator seed ``dataset.seed + 1``), or on the authors' data."""
     d = cfg.dataset
     embedded = uses_embedded(cfg)
-    seen = str(cfg.trials.get("protocol", "zero_shot")) == "seen"
+    seen = protocol == "seen"
     others = [c for c in load_catalogue() if c != held_out] if embedded and not seen else None
     seed = int(d.seed) + 1 if embedded and seen else int(d.seed)
     worlds, source = resolve_worlds(
@@ -321,6 +325,7 @@ def run_trial(
     compare: Mapping[str, SemanticRelation],
     cfg: DictConfig,
     figure_dir: Path | None,
+    top: int = 3,
 ) -> dict[str, Any]:
     """One trial's record; an exception anywhere is recorded as the trial's failure."""
     t0 = time.perf_counter()
@@ -369,7 +374,7 @@ def run_trial(
                 outcome.regions,
                 outcome.ga_r,
                 outcome.selection,
-                top=int(cfg.task.get("top", 3)),
+                top=top,
                 title=f"{spec.object_class} in the {spec.scene} (trial {spec.id})",
                 outcome=(
                     f"held region {outcome.selection.region}"
@@ -407,6 +412,7 @@ class Unit:
     """The trials of one class that one process runs (plain data: it crosses processes)."""
 
     cfg: dict[str, Any]
+    settings: RobotTrialsConfig
     object_class: str
     specs: list[TrialSpec]
     trials_dir: str
@@ -428,18 +434,19 @@ def run_unit(
     assert isinstance(cfg, DictConfig)
     t0 = time.perf_counter()
     stages = build_stages(cfg, registries, Path(unit.output_dir))  # poses carry their region
+    settings = unit.settings
     kb, info = fit_held_out(
-        cfg, registries, cfg.reasoner, cfg.features.attributes, unit.object_class
+        cfg, registries, cfg.reasoner, cfg.features.attributes, unit.object_class, settings.protocol
     )
     compare = {}
-    for spec in cfg.trials.compare:
-        name, attributes = parse_compare(str(spec), list(cfg.features.attributes))
-        compare[str(spec)], _ = fit_held_out(
-            cfg, registries, {"name": name}, attributes, unit.object_class
+    for kb_spec in settings.compare:
+        name, attributes = parse_compare(kb_spec, list(cfg.features.attributes))
+        compare[kb_spec], _ = fit_held_out(
+            cfg, registries, {"name": name}, attributes, unit.object_class, settings.protocol
         )
     fit_s = time.perf_counter() - t0
     store = TrialStore(Path(unit.trials_dir), unit.fingerprint)
-    figure_dir = Path(unit.trials_dir) if cfg.trials.figures else None
+    figure_dir = Path(unit.trials_dir) if settings.figures else None
     robot, ik = robot_and_ik(cfg, registries)
     scenes: dict[str, Any] = {}
     records: list[dict[str, Any]] = []
@@ -448,7 +455,9 @@ def run_unit(
             t1 = time.perf_counter()
             scenes[spec.scene] = build_scene(registries, {"name": spec.scene}, robot, ik)
             fit_s += time.perf_counter() - t1
-        record = run_trial(spec, scenes[spec.scene], stages, kb, compare, cfg, figure_dir)
+        record = run_trial(
+            spec, scenes[spec.scene], stages, kb, compare, cfg, figure_dir, settings.top
+        )
         record["kb"] = {
             "reasoner": str(cfg.reasoner.name),
             "features": list(cfg.features.attributes),

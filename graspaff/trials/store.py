@@ -45,28 +45,28 @@ FINGERPRINT_KEYS = (
     "grasp_pose",
     "robot",
     "ik",
-    "sim",
+    "send",
     "tries",
     "seed",
     "affordance",
 )
 
 
-def fingerprint(cfg: DictConfig, compare: Iterable[str] = ()) -> str:
-    """A short hash of the outcome-deciding config (a trial builds its own scene, with that
-    scene's defaults, so ``scene`` is not part of it)."""
+def fingerprint(cfg: DictConfig, compare: Iterable[str] = (), protocol: str = "zero_shot") -> str:
+    """A short hash of the outcome-deciding config, with the experiment's ``compare`` KBs and
+    ``protocol`` (a trial builds its own scene, with that scene's defaults, so ``scene`` is not
+    part of it)."""
     parts: dict[str, Any] = {}
     for key in FINGERPRINT_KEYS:
         node = cfg.get(key)
         parts[key] = (
             OmegaConf.to_container(node, resolve=True) if isinstance(node, DictConfig) else node
         )
-    sim = parts.get("sim")
-    if isinstance(sim, dict):
-        parts["sim"] = {k: v for k, v in sim.items() if k != "output_dir"}
+    send = parts.get("send")
+    if isinstance(send, dict):
+        parts["send"] = {k: v for k, v in send.items() if k != "output_dir"}
     parts["compare"] = list(compare)
-    trials = cfg.get("trials")
-    parts["protocol"] = str(trials.get("protocol", "zero_shot")) if trials is not None else None
+    parts["protocol"] = protocol
     parts["version"] = RECORD_VERSION
     blob = json.dumps(parts, sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]

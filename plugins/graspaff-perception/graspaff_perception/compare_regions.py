@@ -1,6 +1,6 @@
 """Compare ``regions=patches`` variants on the same rendered frames.
 
-Renders one eval set (the frames of ``graspaff task=eval_perception eval.seed=S``, or any plan
+Renders one eval set (the frames of ``graspaff task=eval_perception task.seed=S``, or any plan
 seed and instance offset) once and runs every variant on each frame, so that differences are
 the variants' own, not the renders'.  A variant is ``NAME=REFINER[:FIELD=VALUE,...]``: a
 refiner file (empty: the shipped one) and :class:`PatchesConfig` fields to override (a list

@@ -4,7 +4,7 @@ One eval seed gives a few dozen views a context, and a context's mean over them 
 more than the gap to the paper's figure with one or two views (a boundary pixel seen
 edge-on); whether a figure is met is a question for many seeds' views together::
 
-    graspaff -m task=eval_perception eval.seed=0,1,2,3
+    graspaff -m task=eval_perception task.seed=0,1,2,3
     python -m graspaff_perception.pool multirun/2026-12-18/10-00-00 --json pooled.json
 
 Every ``perception_eval.json`` under the paths (files or folders, searched recursively) is
@@ -107,7 +107,7 @@ def pool(
         for path, r in runs:
             if r["seed"] in seen:
                 raise PoolError(
-                    f"{seen[r['seed']]} and {path} are both eval.seed={r['seed']} of {label}: "
+                    f"{seen[r['seed']]} and {path} are both task.seed={r['seed']} of {label}: "
                     "pooling them counts the same views twice (pool each variant's runs apart)"
                 )
             seen[r["seed"]] = path

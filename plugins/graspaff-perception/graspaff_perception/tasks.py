@@ -7,7 +7,7 @@ SVM, the point-wise refiner, the context model) and the CNN and writes
 ``task.output``, e.g. the package's own ``models/`` to replace the shipped files), with
 progress bars.
 
-``graspaff task=eval_perception eval.seed=S eval.n_images=N`` takes ``N`` head-camera frames
+``graspaff task=eval_perception task.seed=S task.n_images=N`` takes ``N`` head-camera frames
 of unseen instances (instance seeds ``20_000 + 1000·S + i``) in the simulator's scenes, cycling
 through the catalogue's classes (:func:`graspaff_perception.scene_data.plan`), runs the
 configured ``perception`` and ``regions`` implementations and
@@ -336,6 +336,8 @@ EVAL_PLAN_SEED = 500
 
 @dataclass
 class EvalPerceptionConfig:
+    seed: int = 0  # the eval set: plan seed 500 + S, instance seeds 20 000 + 1000·S + i
+    n_images: int = 60  # rendered images
     width: int = 640  # the head camera (the main job's 640x480)
     height: int = 480
     max_distractors: int = 3
@@ -343,20 +345,12 @@ class EvalPerceptionConfig:
     reasoner_labels: bool = True  # top-3 (affordance, region) from cfg.reasoner in the figure
 
 
-def _eval_node(cfg: DictConfig) -> tuple[int, int]:
-    """``eval.seed`` and ``eval.n_images`` (the root schema checks their keys and types)."""
-    seed, n = int(cfg.eval.seed), int(cfg.eval.n_images)
-    if n < 1:
-        raise ConfigError(f"eval.n_images must be at least 1, got {n}")
-    return seed, n
-
-
 def _nan_to_none(x: float) -> float | None:
     return None if math.isnan(x) else x
 
 
 def eval_set(seed: int) -> tuple[int, int]:
-    """``eval.seed=S``'s plan seed and first instance seed."""
+    """``task.seed=S``'s plan seed and first instance seed."""
     return EVAL_PLAN_SEED + seed, EVAL_INSTANCE_OFFSET + 1000 * seed
 
 
@@ -368,7 +362,7 @@ def eval_frames(
 ) -> Iterator[tuple[str, LabelledFrame | None]]:
     """The frames of an eval set, one per planned episode in plan order: the target's class
     and its labelled frame, None when the target was out of view.  Rendered with the eval
-    camera and distractors of ``config``; :func:`eval_set` gives ``eval.seed``'s seeds."""
+    camera and distractors of ``config``; :func:`eval_set` gives ``task.seed``'s seeds."""
     from graspaff_perception.scene_data import Jitter, SceneRenderer, labelled_frames, plan
 
     c = config or EvalPerceptionConfig()
@@ -396,8 +390,10 @@ class EvalPerception:
     def __call__(self, cfg: DictConfig, ctx: RunContext) -> dict[str, Any]:
         from graspaff_perception.train_regions import view_hausdorff
 
-        seed, n_images = _eval_node(cfg)
         c = self.config
+        seed, n_images = c.seed, c.n_images
+        if n_images < 1:
+            raise ConfigError(f"task.n_images must be at least 1, got {n_images}")
         perception = ctx.registries["perception"].build(cfg.perception or "cnn")
         regions_impl = ctx.registries["regions"].build(cfg.regions or "patches")
         cat = load_catalogue()

@@ -74,7 +74,7 @@ def test_pool_keeps_stage_variants_apart_and_refuses_a_seed_twice(tmp_path: Path
         (tmp_path / "o/0", _result(0, {"cubic": [0.0]}, regions="oracle")),
     ]
     assert set(pool(runs, np.random.default_rng(0))) == {"cnn/patches", "cnn/oracle"}
-    with pytest.raises(PoolError, match=r"m/0 and .*m/1 are both eval\.seed=0 of cnn/patches"):
+    with pytest.raises(PoolError, match=r"m/0 and .*m/1 are both task\.seed=0 of cnn/patches"):
         pool([*runs, (tmp_path / "m/1", _result(0, {"cubic": [0.02]}))], np.random.default_rng(0))
 
 

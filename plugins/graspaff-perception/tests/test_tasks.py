@@ -44,8 +44,8 @@ def test_eval_perception_writes_json_and_figures(tmp_path: Path) -> None:
     result = run(
         [
             "task=eval_perception",
-            "eval.seed=3",
-            "eval.n_images=2",
+            "task.seed=3",
+            "task.n_images=2",
             "task.n_figure=1",
             "task.reasoner_labels=false",
         ],
@@ -77,17 +77,17 @@ def test_eval_perception_writes_json_and_figures(tmp_path: Path) -> None:
 
 def test_eval_perception_with_the_oracle(tmp_path: Path) -> None:
     result = run(
-        ["task=eval_perception", "perception=oracle", "eval.n_images=1", "task.n_figure=0"],
+        ["task=eval_perception", "perception=oracle", "task.n_images=1", "task.n_figure=0"],
         tmp_path,
     )
     assert result["mean_accuracy"] == 1.0
 
 
-def test_eval_rejects_unknown_eval_keys(tmp_path: Path) -> None:
+def test_eval_rejects_unknown_task_keys(tmp_path: Path) -> None:
     from hydra.errors import ConfigCompositionException
 
     with pytest.raises(ConfigCompositionException, match="n_imgs"):
-        run(["task=eval_perception", "eval.n_imgs=3"], tmp_path)
+        run(["task=eval_perception", "task.n_imgs=3"], tmp_path)
 
 
 def test_train_refuses_refiner_seeds_that_reach_the_context_models(tmp_path: Path) -> None:
@@ -192,7 +192,7 @@ def test_no_mask_gives_the_crop_the_regions_segmentation() -> None:
 def test_eval_perception_without_the_mask(tmp_path: Path) -> None:
     """``experiment=no_mask``: the crop and the regions from the target found in the cloud,
     near what the mask gives on the same two views."""
-    common = ["task=eval_perception", "eval.seed=3", "eval.n_images=2", "task.n_figure=0"]
+    common = ["task=eval_perception", "task.seed=3", "task.n_images=2", "task.n_figure=0"]
     masked = run([*common, "task.reasoner_labels=false"], tmp_path / "mask")
     found = run(["experiment=no_mask", *common, "task.reasoner_labels=false"], tmp_path / "cloud")
     assert found["failures"] == {}

@@ -1,4 +1,4 @@
-"""``sendToRobot``: ``sim.send=sapien`` executes a grasp in SAPIEN, ``sim.send=dry_run`` plans it.
+"""``sendToRobot``: ``send=sapien`` executes a grasp in SAPIEN, ``send=dry_run`` plans it.
 
 Plan (shared): validate the pose (finite, a rotation, not wider than the gripper opens), then
 tool waypoints ``hover`` (above the pre-grasp) -> ``pre_grasp`` (back
@@ -46,7 +46,7 @@ class SendConfig:
 
 @dataclass
 class SapienSendConfig(SendConfig):
-    """``sim.send=sapien``: execute and measure."""
+    """``send=sapien``: execute and measure."""
 
     close_time_s: float = 0.7
     hold_time_s: float = 0.5
@@ -63,10 +63,10 @@ class SapienSendConfig(SendConfig):
 
 @dataclass
 class DryRunConfig(SendConfig):
-    """``sim.send=dry_run``: plan with IK, write the trajectory and poses as JSON."""
+    """``send=dry_run``: plan with IK, write the trajectory and poses as JSON."""
 
     output: str = "dry_run_trajectory.json"  # relative paths go under output_dir
-    output_dir: str = "."
+    output_dir: str | None = None  # null: the run's folder (the current one outside a run)
     dt: float = 0.02
 
 
@@ -551,7 +551,7 @@ class DryRunSend:
         }
         out = Path(cfg.output)
         if not out.is_absolute():
-            out = Path(cfg.output_dir) / out
+            out = Path(cfg.output_dir or ".") / out
         write_atomic(out, json.dumps(doc, indent=1))
         return ExecutionResult(
             True,

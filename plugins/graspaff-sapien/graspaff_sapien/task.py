@@ -1,10 +1,10 @@
 """``task=grasp_episode``: one simulated grasp with a ground-truth region.
 
-``graspaff task=grasp_episode +scene=kitchen object=mug region=3 seed=0`` builds the scene, places
-the object (region defaults to the class's first graspable one), computes a grasp pose from the
-ground-truth patch and the object's labelled surface
+``graspaff task=grasp_episode +scene=kitchen object=mug task.region=3 seed=0`` builds the scene,
+places the object (``task.region`` defaults to the class's first graspable one), computes a
+grasp pose from the ground-truth patch and the object's labelled surface
 (:func:`graspaff_sapien.trials.grasp_region`: candidates, retries), executes it with
-``sim.send`` and writes ``head.png``, ``overview.png`` (target region colour-coded) and
+the ``send`` stage and writes ``head.png``, ``overview.png`` (target region colour-coded) and
 ``episode.json`` into the run directory (each atomically).
 """
 
@@ -18,10 +18,11 @@ from typing import Any
 
 import numpy as np
 
+from graspaff.catalogue import REGIONS
 from graspaff.data import write_atomic
 from graspaff.figures import REGION_COLOURS, region_colour_255
 from graspaff.pipeline import build_scene, robot_and_ik, send_node
-from graspaff.registry import RunContext
+from graspaff.registry import ConfigError, RunContext
 from graspaff.types import NoResult
 from graspaff_sapien.trials import grasp_region
 
@@ -30,6 +31,7 @@ from graspaff_sapien.trials import grasp_region
 class GraspEpisodeConfig:
     """``task=grasp_episode``."""
 
+    region: int | None = None  # the ground-truth region to grasp (null: the first graspable)
     images: bool = True  # write head.png / overview.png (needs rendering)
     max_attempts: int = 3  # grasp tries over alternative candidates (see trials.grasp_region)
 
@@ -68,7 +70,7 @@ def run_episode(
     robot_spec, ik = robot_and_ik(cfg, regs)
     seed = int(cfg.seed)
     object_name = cfg.object
-    region = cfg.region
+    region = task_cfg.region
     t0 = time.perf_counter()
     scene = build_scene(regs, cfg.scene, robot_spec, ik)
     t_build = time.perf_counter() - t0
@@ -127,6 +129,9 @@ def run_episode(
 
 
 def make_grasp_episode(config: GraspEpisodeConfig) -> Any:
+    if config.region is not None and config.region not in REGIONS:
+        raise ConfigError(f"task.region={config.region!r}: expected one of {list(REGIONS)} or null")
+
     def run(cfg: Any, ctx: RunContext) -> dict[str, Any]:
         return run_episode(cfg, ctx, config)
 

@@ -31,7 +31,7 @@ from graspaff_sapien.trials import grasp_region, robot_xy
 
 from graspaff.grasping import GraspPoseParams, grasp_pose_from_points
 from graspaff.plugins import get_plugin_manager, load_registries
-from graspaff.registry import RunContext, UnknownImplementation
+from graspaff.registry import ConfigError, RunContext, UnknownImplementation
 from graspaff.types import GripperPose
 
 pytestmark = pytest.mark.sim
@@ -254,11 +254,10 @@ def test_grasp_episode_task(registries, tmp_path):
         {
             "scene": {"name": "dining_room", "distractors": 1},
             "object": "cup",
-            "region": None,
             "seed": 1,
             "robot": {"name": "pr2"},
             "ik": {"name": "placo"},
-            "sim": {"send": "sapien"},
+            "send": {"name": "sapien"},
         }
     )
     run = registries["task"].build("grasp_episode")
@@ -388,6 +387,11 @@ def test_a_plugin_adds_a_scene_and_a_grasp_episode_runs_in_it():
     assert env.world.support_top == pytest.approx(0.78)
     result, _pose = grasp_region(env, 3, SapienSend(SapienSendConfig()))
     assert result.success and result.contact_region == 3, result
+
+
+def test_a_grasp_episode_region_outside_1_to_3_is_refused(registries):
+    with pytest.raises(ConfigError, match=r"task.region=99: expected one of \[1, 2, 3\] or null"):
+        registries["task"].build({"name": "grasp_episode", "region": 99})
 
 
 def test_a_scene_names_a_dataset_location():

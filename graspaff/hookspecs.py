@@ -35,11 +35,15 @@ from graspaff.types import (
     Region,
     Regions,
     Selection,
+    Truth,
     World,
 )
 
 if TYPE_CHECKING:
+    from pathlib import Path
+
     import numpy as np
+    from rich.console import Console
 
 PROJECT = "graspaff"
 hookspec = pluggy.HookspecMarker(PROJECT)
@@ -114,7 +118,10 @@ class Environment(Protocol):
 
     def observe(self) -> CameraFrame: ...
 
-    def truth(self) -> Mapping[str, Any]: ...
+    def truth(self) -> Truth:
+        """What the simulator knows of the episode (the target's class, attribute values, pose,
+        labelled mesh, support height)."""
+        ...
 
     def gripper(self) -> Gripper:
         """The gripper of the robot that acts in this world."""
@@ -126,6 +133,17 @@ class SendToRobot(Protocol):
     """Stage 6: execute the grasp in ``env`` and report what happened."""
 
     def __call__(self, pose: GripperPose, env: Environment) -> ExecutionResult: ...
+
+
+@runtime_checkable
+class CombinesSweep(Protocol):
+    """A task that combines the results of a multirun's jobs (``graspaff -m task=NAME ...``):
+    :class:`graspaff.sweep.CombineResults` calls ``combine`` once the jobs are done."""
+
+    def combine(self, sweep_dir: Path, console: Console | None) -> dict[str, Any] | None:
+        """Read the jobs' results under ``sweep_dir``, write the combined table there (and
+        print it to ``console``); None when no job left a result."""
+        ...
 
 
 @runtime_checkable
@@ -207,7 +225,7 @@ class GraspaffSpec:
     @hookspec
     def register_send_to_robot(self, register: Register) -> None:
         """Register ``sendToRobot`` implementations (:class:`SendToRobot`).
-        Selected by ``sim.send=NAME``."""
+        Selected by ``send=NAME``."""
 
     @hookspec
     def register_scenes(self, register: Register) -> None:
@@ -226,8 +244,9 @@ class GraspaffSpec:
     @hookspec
     def register_tasks(self, register: Register) -> None:
         """Register tasks; a factory returns a callable ``run(cfg, ctx) -> dict`` where ``cfg``
-        is the whole run config and ``ctx`` a :class:`graspaff.registry.RunContext`.
-        Selected by ``task=NAME``."""
+        is the whole run config and ``ctx`` a :class:`graspaff.registry.RunContext`; one that
+        also has a ``combine`` method (:class:`CombinesSweep`) combines a multirun's jobs.
+        Selected by ``task=NAME``; its settings are the run's ``task`` node."""
 
 
 STAGE_HOOKS: Mapping[str, str] = {

@@ -26,7 +26,7 @@ import traceback
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import yaml
@@ -37,7 +37,7 @@ from graspaff.config import tries_config
 from graspaff.data import resolve_worlds
 from graspaff.data import uses_embedded as data_uses_embedded
 from graspaff.figures import scene_figure
-from graspaff.hookspecs import SemanticRelation
+from graspaff.hookspecs import Environment, SemanticRelation
 from graspaff.metrics import MISSING, bbox_diagonal, mesh_region_points, normalised_hausdorff
 from graspaff.pipeline import (
     Outcome,
@@ -51,6 +51,9 @@ from graspaff.registry import ConfigError, Registries
 from graspaff.trials.plan import TrialSpec, shape_context
 from graspaff.trials.store import RECORD_VERSION, TrialStore
 from graspaff.types import ATTRIBUTES, CameraFrame, GraspAffordance, Labels, Regions
+
+if TYPE_CHECKING:
+    from graspaff.tasks.robot_trials import RobotTrialsConfig
 
 #: d_h below which the chosen region counts as the region the gripper closed on.
 DH_SUCCESS = 0.2
@@ -72,7 +75,7 @@ def features_of(name: str) -> list[str]:
         return [str(a) for a in data["attributes"]]
     if "+" in name or name in ATTRIBUTES:
         return name.split("+")
-    raise ConfigError(f"trials.compare: unknown feature set {name!r} (conf/features/{name}.yaml)")
+    raise ConfigError(f"task.compare: unknown feature set {name!r} (conf/features/{name}.yaml)")
 
 
 def parse_compare(spec: str, default_features: Sequence[str]) -> tuple[str, list[str]]:
@@ -87,12 +90,13 @@ def fit_held_out(
     reasoner: Any,
     attributes: Sequence[str],
     held_out: str,
+    protocol: str = "zero_shot",
 ) -> tuple[SemanticRelation, dict[str, Any]]:
-    """``reasoner`` fitted without ``held_out`` (embedded data, ``trials.protocol=zero_shot``),
-    on every class (``seen``, generator seed ``dataset.seed + 1``), or on the authors' data."""
+    """``reasoner`` fitted without ``held_out`` (embedded data, ``protocol`` ``zero_shot``), on
+    every class (``seen``, generator seed ``dataset.seed + 1``), or on the authors' data."""
     d = cfg.dataset
     embedded = uses_embedded(cfg)
-    seen = str(cfg.trials.get("protocol", "zero_shot")) == "seen"
+    seen = protocol == "seen"
     others = [c for c in load_catalogue() if c != held_out] if embedded and not seen else None
     seed = int(d.seed) + 1 if embedded and seen else int(d.seed)
     worlds, source = resolve_worlds(
@@ -112,7 +116,7 @@ def fit_held_out(
 
 
 @dataclass
-class Truth:
+class TrialTruth:
     """What a trial is judged against, taken when the object was observed."""
 
     values: dict[str, str]
@@ -128,22 +132,26 @@ class Truth:
     size: float
 
 
-def judge_truth(env: Any, object_class: str) -> Truth:
+def judge_truth(env: Environment, object_class: str) -> TrialTruth:
+    """The trial's truth from ``env.truth()``, which must give the target's values, mesh and
+    pose."""
     t = env.truth()
+    if t.values is None or t.mesh is None or t.object_pose is None:
+        raise ValueError("the environment's truth() gives no values, mesh and object_pose")
     cls = load_catalogue()[object_class]
-    location = str(t["location"])
-    vertices = np.asarray(t["mesh_vertices"], dtype=float)
-    return Truth(
-        values={a: str(t[a]) for a in ("shape", "material", "texture", "category", "location")},
+    location = str(t.values["location"])
+    vertices = np.asarray(t.mesh.vertices, dtype=float)
+    return TrialTruth(
+        values={a: str(t.values[a]) for a in ATTRIBUTES},
         location=location,
         affordances=[a.name for a in cls.affordances_at(location)],
         expected=list(cls.expected_at(location)),
         acceptable=list(cls.acceptable_at(location)),
         region_of={a.name: a.region for a in cls.affordances},
         vertices=vertices,
-        faces=np.asarray(t["mesh_faces"]),
-        face_regions=np.asarray(t["face_regions"]),
-        pose=np.asarray(t["object_pose"], dtype=float),
+        faces=np.asarray(t.mesh.faces),
+        face_regions=np.asarray(t.mesh.face_regions),
+        pose=np.asarray(t.object_pose, dtype=float),
         size=bbox_diagonal(vertices),
     )
 
@@ -151,7 +159,7 @@ def judge_truth(env: Any, object_class: str) -> Truth:
 class RegionScorer:
     """d_h of each predicted region against the true region as the camera saw it (cached).
 
-    The truth is the observed frame's rendered region map (``frame.truth["region_mask"]``,
+    The truth is the observed frame's rendered region map (``frame.truth.region_mask``,
     the truth ``task=eval_perception`` scores against): the back-projected pixels of the
     region.  It models self-occlusion, so the inside of a mug that the camera cannot see is
     not counted as region points.  A frame without a region map (a fake environment) falls
@@ -160,7 +168,7 @@ class RegionScorer:
     def __init__(
         self,
         regions: Regions | None,
-        truth: Truth,
+        truth: TrialTruth,
         camera: np.ndarray,
         seed: int,
         frame: CameraFrame | None = None,
@@ -197,7 +205,7 @@ class RegionScorer:
 def _region_map(frame: CameraFrame | None) -> np.ndarray | None:
     """The frame's rendered region map when it has one of the depth's shape."""
     truth = frame.truth if frame is not None else None
-    mask = truth.get("region_mask") if truth else None
+    mask = truth.region_mask if truth is not None else None
     if mask is None or frame is None or np.shape(mask) != np.shape(frame.depth):
         return None
     return np.asarray(mask)
@@ -226,7 +234,7 @@ def _result_dict(outcome: Outcome) -> dict[str, Any] | None:
     }
 
 
-def judge_task(truth: Truth, affordance: str | None, region: int | None) -> dict[str, bool]:
+def judge_task(truth: TrialTruth, affordance: str | None, region: int | None) -> dict[str, bool]:
     """``detection``: the affordance is the expected task at the trial's location;
     ``acceptable``: people name it there with a share of at least 0.2; ``pair``: it is expected
     and the region is the catalogue's for it."""
@@ -241,7 +249,7 @@ def judge_task(truth: Truth, affordance: str | None, region: int | None) -> dict
 def judge(
     spec: TrialSpec,
     outcome: Outcome,
-    truth: Truth,
+    truth: TrialTruth,
     score: RegionScorer,
     compare: Mapping[str, SemanticRelation],
     stages: Stages,
@@ -317,6 +325,7 @@ def run_trial(
     compare: Mapping[str, SemanticRelation],
     cfg: DictConfig,
     figure_dir: Path | None,
+    top: int = 3,
 ) -> dict[str, Any]:
     """One trial's record; an exception anywhere is recorded as the trial's failure."""
     t0 = time.perf_counter()
@@ -365,7 +374,7 @@ def run_trial(
                 outcome.regions,
                 outcome.ga_r,
                 outcome.selection,
-                top=int(cfg.task.get("top", 3)),
+                top=top,
                 title=f"{spec.object_class} in the {spec.scene} (trial {spec.id})",
                 outcome=(
                     f"held region {outcome.selection.region}"
@@ -403,6 +412,7 @@ class Unit:
     """The trials of one class that one process runs (plain data: it crosses processes)."""
 
     cfg: dict[str, Any]
+    settings: RobotTrialsConfig
     object_class: str
     specs: list[TrialSpec]
     trials_dir: str
@@ -424,18 +434,19 @@ def run_unit(
     assert isinstance(cfg, DictConfig)
     t0 = time.perf_counter()
     stages = build_stages(cfg, registries, Path(unit.output_dir))  # poses carry their region
+    settings = unit.settings
     kb, info = fit_held_out(
-        cfg, registries, cfg.reasoner, cfg.features.attributes, unit.object_class
+        cfg, registries, cfg.reasoner, cfg.features.attributes, unit.object_class, settings.protocol
     )
     compare = {}
-    for spec in cfg.trials.compare:
-        name, attributes = parse_compare(str(spec), list(cfg.features.attributes))
-        compare[str(spec)], _ = fit_held_out(
-            cfg, registries, {"name": name}, attributes, unit.object_class
+    for kb_spec in settings.compare:
+        name, attributes = parse_compare(kb_spec, list(cfg.features.attributes))
+        compare[kb_spec], _ = fit_held_out(
+            cfg, registries, {"name": name}, attributes, unit.object_class, settings.protocol
         )
     fit_s = time.perf_counter() - t0
     store = TrialStore(Path(unit.trials_dir), unit.fingerprint)
-    figure_dir = Path(unit.trials_dir) if cfg.trials.figures else None
+    figure_dir = Path(unit.trials_dir) if settings.figures else None
     robot, ik = robot_and_ik(cfg, registries)
     scenes: dict[str, Any] = {}
     records: list[dict[str, Any]] = []
@@ -444,7 +455,9 @@ def run_unit(
             t1 = time.perf_counter()
             scenes[spec.scene] = build_scene(registries, {"name": spec.scene}, robot, ik)
             fit_s += time.perf_counter() - t1
-        record = run_trial(spec, scenes[spec.scene], stages, kb, compare, cfg, figure_dir)
+        record = run_trial(
+            spec, scenes[spec.scene], stages, kb, compare, cfg, figure_dir, settings.top
+        )
         record["kb"] = {
             "reasoner": str(cfg.reasoner.name),
             "features": list(cfg.features.attributes),

@@ -95,6 +95,8 @@ GOOD = """thing:
         ("closet:", "garden:", r"uses.garden: unknown location"),
         ("to_stack: 0.7, to_hand_over: 0.3", "to_stack: 1.0", r"\['to_hand_over'\] have no"),
         ("  uses:", "  use:", "unknown field"),
+        ("robot_test: false", "robot_test: false\n  yaw_deg: [90]", "'yaw_deg' must be"),
+        ("robot_test: false", "robot_test: false\n  yaw_deg: [0, 270]", "spread 0 to 180"),
     ],
 )
 def test_malformed_catalogue_names_the_class_and_field(
@@ -107,6 +109,16 @@ def test_malformed_catalogue_names_the_class_and_field(
         load_catalogue(path)
     path.write_text(GOOD)
     assert list(load_catalogue(path)) == ["thing"]
+
+
+def test_the_orientation_hint_is_read_in_degrees(tmp_path: Path) -> None:
+    path = tmp_path / "cat.yaml"
+    path.write_text(GOOD)
+    assert load_catalogue(path)["thing"].yaw == (0.0, np.pi)  # any yaw by default
+    path.write_text(GOOD.replace("robot_test: false", "robot_test: false\n  yaw_deg: [-90, 30]"))
+    assert load_catalogue(path)["thing"].yaw == pytest.approx((-np.pi / 2, np.pi / 6))
+    mug = load_catalogue()["mug"]
+    assert mug.yaw == pytest.approx((-np.pi / 2, np.pi / 6))  # its handle to the robot's right
 
 
 def test_expected_and_acceptable_tasks_come_from_the_shares(tmp_path: Path) -> None:

@@ -102,6 +102,9 @@ class ObjectClass:
     affordances: tuple[Affordance, ...]
     uses: Mapping[str, Mapping[str, float]]
     robot_test: bool
+    # where the class's features face when it is set down (radians about the vertical, 0 with
+    # its +x end towards the robot): a nominal yaw and a spread either side of it
+    yaw: tuple[float, float] = (0.0, float(np.pi))
 
     def affordances_at(self, location: str) -> tuple[Affordance, ...]:
         """The affordances people name for this class at ``location`` (a share above 0)."""
@@ -240,9 +243,10 @@ def _parse_class(source: str, name: str, spec: Any) -> ObjectClass:
         "uses",
         "robot_test",
     }
-    if unknown := set(spec) - expected:
+    optional = {"yaw_deg"}
+    if unknown := set(spec) - expected - optional:
         raise CatalogueError(
-            f"{where}: unknown field(s) {sorted(unknown)}; expected {sorted(expected)}"
+            f"{where}: unknown field(s) {sorted(unknown)}; expected {sorted(expected | optional)}"
         )
     if missing := expected - set(spec):
         raise CatalogueError(f"{where}: missing field(s) {sorted(missing)}")
@@ -290,6 +294,16 @@ def _parse_class(source: str, name: str, spec: Any) -> ObjectClass:
     size = tuple(float(v) for v in spec["size_m"])
     if len(size) != 3 or min(size) <= 0:
         raise CatalogueError(f"{where}: field 'size_m' must be three positive lengths in metres")
+    yaw = spec.get("yaw_deg", [0.0, 180.0])
+    if (
+        not isinstance(yaw, list)
+        or len(yaw) != 2
+        or not all(isinstance(v, (int, float)) for v in yaw)
+        or not 0 <= yaw[1] <= 180
+    ):
+        raise CatalogueError(
+            f"{where}: field 'yaw_deg' must be [nominal, spread] in degrees, spread 0 to 180"
+        )
     return ObjectClass(
         name=name,
         shape=vocab("shape", "shape", spec["shape"]),
@@ -303,6 +317,7 @@ def _parse_class(source: str, name: str, spec: Any) -> ObjectClass:
         affordances=tuple(affordances),
         uses=uses,
         robot_test=bool(spec["robot_test"]),
+        yaw=(float(np.deg2rad(yaw[0])), float(np.deg2rad(yaw[1]))),
     )
 
 

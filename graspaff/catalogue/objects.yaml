@@ -16,6 +16,8 @@
 # use; each location's shares add up to 1).  The largest share is the expected task there.
 # `size_m` is the nominal bounding box (x, y, z) the simulator randomises around.
 # `robot_test: true` marks the 16 classes of the robot experiments.
+# `yaw_deg: [nominal, spread]` (optional; default [0, 180]): how the class is set down, in degrees
+# about the vertical with its +x end towards the robot at 0, so that its features face the robot.
 
 mug:
   shape: cylinder
@@ -31,6 +33,7 @@ mug:
     diningroom: {to_pour: 0.45, to_contain: 0.40, to_hand_over: 0.15}
     office:     {to_hand_over: 0.50, to_contain: 0.40, to_pour: 0.10}
   robot_test: true
+  yaw_deg: [-90, 30]  # handle to the robot's right-hand side
 
 cup:
   shape: cylinder
@@ -90,6 +93,7 @@ knife:
     kitchen:    {to_cut: 0.80, to_hand_over: 0.20}
     diningroom: {to_cut: 0.60, to_hand_over: 0.40}
   robot_test: true
+  yaw_deg: [90, 30]  # long axis across the table, handle end to the robot's right
 
 scissors:
   shape: irregular
@@ -105,6 +109,7 @@ scissors:
     kitchen: {to_cut: 0.85, to_hand_over: 0.15}
     bedroom: {to_cut: 0.70, to_hand_over: 0.30}
   robot_test: true
+  yaw_deg: [90, 30]  # long axis across the table, handle end to the robot's right
 
 stapler:
   shape: elongated
@@ -118,6 +123,7 @@ stapler:
   uses:
     office: {to_clip: 0.60, to_hand_over: 0.25, to_squeeze: 0.15}
   robot_test: true
+  yaw_deg: [90, 30]  # long axis across the table, handle end to the robot's right
 
 pen:
   shape: elongated
@@ -133,6 +139,7 @@ pen:
     bedroom:    {to_write: 0.80, to_hand_over: 0.20}
     livingroom: {to_write: 0.60, to_hand_over: 0.40}
   robot_test: true
+  yaw_deg: [90, 30]  # long axis across the table, handle end to the robot's right
 
 book:
   shape: cube
@@ -148,6 +155,7 @@ book:
     bedroom:    {to_read: 0.80, to_stack: 0.10, to_hand_over: 0.10}
     livingroom: {to_read: 0.60, to_hand_over: 0.25, to_stack: 0.15}
   robot_test: true
+  yaw_deg: [0, 20]  # spine (-x end) towards the robot
 
 remote:
   shape: elongated
@@ -162,6 +170,7 @@ remote:
     livingroom: {to_squeeze: 0.70, to_hand_over: 0.30}
     bedroom:    {to_squeeze: 0.80, to_hand_over: 0.20}
   robot_test: true
+  yaw_deg: [90, 30]  # long axis across the table, handle end to the robot's right
 
 sponge:
   shape: cube
@@ -191,6 +200,7 @@ brush:
     kitchen:  {to_clean: 0.75, to_shake: 0.15, to_hand_over: 0.10}
     closet:   {to_hand_over: 0.45, to_clean: 0.40, to_shake: 0.15}
   robot_test: true
+  yaw_deg: [90, 30]  # long axis across the table, handle end to the robot's right
 
 ball:
   shape: sphere
@@ -235,6 +245,7 @@ spatula:
   uses:  # to_shape: flipping and spreading food; to_clean: scraping a pan
     kitchen: {to_shape: 0.65, to_hand_over: 0.20, to_clean: 0.15}
   robot_test: true
+  yaw_deg: [90, 30]  # long axis across the table, handle end to the robot's right
 
 screwdriver:
   shape: elongated
@@ -249,6 +260,7 @@ screwdriver:
     office: {to_screw: 0.70, to_hand_over: 0.30}
     closet: {to_hand_over: 0.55, to_screw: 0.45}
   robot_test: true
+  yaw_deg: [90, 30]  # long axis across the table, handle end to the robot's right
 
 plate:
   shape: cylinder
@@ -321,6 +333,7 @@ spoon:
     kitchen:    {to_shake: 0.55, to_contain: 0.30, to_hand_over: 0.15}
     diningroom: {to_contain: 0.65, to_hand_over: 0.25, to_shake: 0.10}
   robot_test: false
+  yaw_deg: [90, 30]  # long axis across the table, handle end to the robot's right
 
 fork:
   shape: elongated
@@ -335,6 +348,7 @@ fork:
     kitchen:    {to_shape: 0.70, to_hand_over: 0.20, to_cut: 0.10}
     diningroom: {to_cut: 0.50, to_hand_over: 0.30, to_shape: 0.20}
   robot_test: false
+  yaw_deg: [90, 30]  # long axis across the table, handle end to the robot's right
 
 ladle:
   shape: irregular
@@ -348,6 +362,7 @@ ladle:
   uses:
     kitchen: {to_pour: 0.60, to_contain: 0.30, to_hand_over: 0.10}
   robot_test: false
+  yaw_deg: [90, 30]  # long axis across the table, handle end to the robot's right
 
 teddy_bear:
   shape: irregular
@@ -407,6 +422,7 @@ phone:
     bedroom:    {to_read: 0.80, to_hand_over: 0.20}
     livingroom: {to_read: 0.55, to_hand_over: 0.45}
   robot_test: false
+  yaw_deg: [90, 30]  # long axis across the table, handle end to the robot's right
 
 mouse:
   shape: sphere
@@ -434,6 +450,7 @@ hammer:
     closet: {to_hand_over: 0.55, to_shape: 0.45}
     office: {to_shape: 0.65, to_hand_over: 0.35}
   robot_test: false
+  yaw_deg: [90, 30]  # long axis across the table, handle end to the robot's right
 
 toothbrush:
   shape: elongated
@@ -447,3 +464,4 @@ toothbrush:
   uses:
     bathroom: {to_clean: 0.90, to_hand_over: 0.10}
   robot_test: false
+  yaw_deg: [90, 30]  # long axis across the table, handle end to the robot's right

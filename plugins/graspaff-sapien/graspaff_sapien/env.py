@@ -300,8 +300,6 @@ class SapienEnvironment:
     ) -> None:
         import sapien
 
-        from graspaff_sapien.scenes import object_yaw_range
-
         self.scene_def = scene_def
         self.world = world
         self.model = model
@@ -320,7 +318,7 @@ class SapienEnvironment:
         _lo, _hi = world.support_box
         x = cfg.support_x + float(rng.uniform(*world.spec.object_x_m))
         y = float(rng.uniform(*world.spec.object_y_m))
-        nominal, spread = object_yaw_range(model)
+        nominal, spread = model.cls.yaw  # the catalogue's orientation hint
         yaw = nominal + float(rng.uniform(-spread, spread))
         self.initial_pose = yaw_matrix(x, y, world.support_top + 0.0005, yaw)
         self.target = self._add_object(model, self.initial_pose, rng, name=f"target:{model.name}")

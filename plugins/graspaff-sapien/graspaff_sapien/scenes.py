@@ -24,7 +24,7 @@ import numpy as np
 
 from graspaff.catalogue import SCENE_LOCATIONS, VOCABULARY, load_catalogue
 from graspaff.registry import UnknownImplementation
-from graspaff_sapien.objects import ObjectModel, build_object
+from graspaff_sapien.objects import build_object
 
 Color = tuple[float, float, float]
 
@@ -336,15 +336,3 @@ class Scene:
             build_object(others[int(i)], int(seed) * 31 + k + 1) for k, i in enumerate(picks)
         ]
         return SapienEnvironment(self, self._built, model, region, distractors, rng, int(seed))
-
-
-def object_yaw_range(model: ObjectModel) -> tuple[float, float]:
-    """Nominal yaw and spread: features face the robot (which looks along +x)."""
-    name = model.name
-    if name in ("mug",):
-        return (-np.pi / 2, 0.5)  # handle to the robot's right-hand side
-    if name == "book":
-        return (0.0, 0.35)  # spine (-x end) towards the robot
-    if model.cls.shape == "elongated" or name in ("scissors", "hammer", "ladle", "phone"):
-        return (np.pi / 2, 0.5)  # long axis across the table, handle end to the robot's right
-    return (0.0, np.pi)

@@ -160,14 +160,15 @@ def main() -> None:
     from graspaff_perception.cnn import CnnConfig, CnnPerception
     from graspaff_perception.grasp_pose import DominantPlane, DominantPlaneConfig
     from graspaff_perception.patches import Patches, PatchesConfig
+    from graspaff_perception.patches.config import SegmentConfig
     from graspaff_sapien.robots import pr2_spec
 
     from graspaff.types import GraspScene, GripperPose, Regions
 
     frames = benchmark_frames()
     cnn = CnnPerception(CnnConfig(threads=args.threads))
-    masked = Patches(PatchesConfig(use_sim_mask=True))
-    unmasked = Patches(PatchesConfig(use_sim_mask=False))
+    masked = Patches(PatchesConfig(segment=SegmentConfig(use_sim_mask=True)))
+    unmasked = Patches(PatchesConfig(segment=SegmentConfig(use_sim_mask=False)))
     pose = DominantPlane(DominantPlaneConfig())
     antipodal = Antipodal(AntipodalConfig())
     gripper = pr2_spec().gripper_geometry(np.eye(4))
@@ -224,6 +225,7 @@ def grasp_benchmark(args: argparse.Namespace) -> None:
     from graspaff_perception.frames import finite_cloud
     from graspaff_perception.grasp_pose import DominantPlane, DominantPlaneConfig
     from graspaff_perception.patches import Patches, PatchesConfig
+    from graspaff_perception.patches.config import SegmentConfig
     from graspaff_sapien.scenes import Scene, make_scene_config
     from graspaff_sapien.send import SapienSend, SapienSendConfig
     from graspaff_sapien.trials import robot_xy
@@ -238,7 +240,7 @@ def grasp_benchmark(args: argparse.Namespace) -> None:
     ]
     send = SapienSend(SapienSendConfig())
     dominant = DominantPlane(DominantPlaneConfig())
-    patches = Patches(PatchesConfig(use_sim_mask=True))
+    patches = Patches(PatchesConfig(segment=SegmentConfig(use_sim_mask=True)))
     rows: list[dict[str, Any]] = []
     for scene_name in args.scenes.split(","):
         scene = Scene(

@@ -37,6 +37,7 @@ warnings.filterwarnings("ignore")
 from graspaff.types import CameraFrame, Regions
 from graspaff_perception.grasp_pose import DominantPlane, DominantPlaneConfig
 from graspaff_perception.patches import Patches, PatchesConfig
+from graspaff_perception.patches.config import SegmentConfig
 with np.load(sys.argv[1]) as f:
     frames = [
         CameraFrame(f[f"rgb{i}"], f[f"depth{i}"], f[f"seg{i}"], f[f"k{i}"], f[f"pose{i}"],
@@ -54,9 +55,10 @@ def median_ms(calls):
     return float(np.median(out) * 1000)
 res = {}
 for name, mask in (("regions_mask_ms", True), ("regions_no_mask_ms", False)):
-    stage = Patches(PatchesConfig(use_sim_mask=mask))
+    stage = Patches(PatchesConfig(segment=SegmentConfig(use_sim_mask=mask)))
     res[name] = median_ms([lambda f=f: stage(f) for f in frames])
-stage, pose = Patches(PatchesConfig(use_sim_mask=True)), DominantPlane(DominantPlaneConfig())
+stage = Patches(PatchesConfig(segment=SegmentConfig(use_sim_mask=True)))
+pose = DominantPlane(DominantPlaneConfig())
 jobs = [(r, f) for f in frames for out in [stage(f)] if isinstance(out, Regions)
         for r in out.regions.values()]
 res["pose_ms"] = median_ms([lambda r=r, f=f: pose(r, f) for r, f in jobs])

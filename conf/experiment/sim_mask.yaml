@@ -8,4 +8,5 @@ perception:
   mask_fallback: centre
 
 regions:
-  use_sim_mask: true
+  segment:
+    use_sim_mask: true

@@ -32,7 +32,8 @@ from graspaff.types import CameraFrame, Labels, NoResult
 from graspaff_perception.cnn_config import CnnConfig
 from graspaff_perception.frames import check_frame, mask_pixels
 from graspaff_perception.manifest import check_model_file
-from graspaff_perception.patches import PatchesConfig, segment_target
+from graspaff_perception.patches import PatchesConfig
+from graspaff_perception.patches.segment import segment_target
 
 STAGE = "imageToLabels"
 CROP = 96  # stored crop side (datasets keep this size)
@@ -169,7 +170,9 @@ def object_crop(
         box = crop_box(np.asarray(frame.segmentation) == frame.target_id)
     if box is None and mask_fallback == "cloud":
         seg = PatchesConfig() if segmentation is None else segmentation
-        found = segment_target(frame, dataclasses.replace(seg, use_sim_mask=False))
+        found = segment_target(
+            frame, dataclasses.replace(seg.segment, use_sim_mask=False), seg.seed
+        )
         if isinstance(found, NoResult):
             return None
         box = pixel_box(found.pixels[:, 0], found.pixels[:, 1])

@@ -18,6 +18,7 @@ class CnnConfig:
     # found in the point cloud) | centre (a centred box) | none (no result)
     flip: bool = False  # average the scores over the crop and its mirror image
     segmentation: dict[str, Any] = field(default_factory=dict)  # the cloud crop's
-    # segmentation: a regions=patches config (``${regions}`` in experiment=no_mask, so a
-    # tuned regions.* reaches the crop); its fields are checked; empty, or another regions
-    # implementation's config: the patches defaults
+    # segmentation: a regions=patches config, of which the crop reads `segment` and `seed`
+    # (``${regions}`` in experiment=no_mask, so a tuned regions.segment.* reaches the crop);
+    # its fields are checked; empty, or another regions implementation's config: the patches
+    # defaults

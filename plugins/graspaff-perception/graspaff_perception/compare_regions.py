@@ -2,12 +2,12 @@
 
 Renders one eval set (the frames of ``graspaff task=eval_perception eval.seed=S``, or any plan
 seed and instance offset) once and runs every variant on each frame, so that differences are
-the variants' own, not the renders'.  A variant is ``NAME=REFINER[:FIELD=VALUE,...]``: a
-refiner file (empty: the shipped one) and :class:`PatchesConfig` fields to override (a list
-field's entries joined by ``+``, ``more_sets=`` for none)::
+the variants' own, not the renders'.  A variant is ``NAME=REFINER[:KEY=VALUE,...]``: a
+refiner file (empty: the shipped one) and :class:`PatchesConfig` fields to override, by
+``SECTION.FIELD`` (a list field's entries joined by ``+``, ``models.more_sets=`` for none)::
 
     python -m graspaff_perception.compare_regions --eval-seed 0 \\
-        shipped= loose=:component_max_confidence=0.9 other=/tmp/r.npz --json out.json
+        shipped= loose=:cleanup.component_max_confidence=0.9 other=/tmp/r.npz --json out.json
 
 Prints the mean 3-D d_h per shape context and its sum for each variant; ``--json`` also
 writes the per-class values (atomically).
@@ -34,37 +34,59 @@ from graspaff_perception.tasks import CONTEXTS, eval_frames, eval_set, run_regio
 KINDS: dict[str, type] = {"int": int, "float": float, "bool": bool, "str": str, "list[str]": list}
 
 
+def variant_fields() -> dict[str, dataclasses.Field[Any]]:
+    """The :class:`PatchesConfig` fields a variant may set, by key: ``SECTION.FIELD`` for a
+    section's field, ``FIELD`` for one of its own."""
+    out: dict[str, dataclasses.Field[Any]] = {}
+    for f in dataclasses.fields(PatchesConfig):
+        section = getattr(PatchesConfig(), f.name)
+        if dataclasses.is_dataclass(section):
+            out.update({f"{f.name}.{g.name}": g for g in dataclasses.fields(section)})
+        else:
+            out[f.name] = f
+    return out
+
+
 def parse_variant(text: str) -> tuple[str, PatchesConfig]:
-    """``NAME=REFINER[:FIELD=VALUE,...]`` as a name and its config; a clear error otherwise."""
+    """``NAME=REFINER[:KEY=VALUE,...]`` as a name and its config; a clear error otherwise."""
     name, sep, rest = text.partition("=")
     if not sep or not name:
-        raise ValueError(f"variant {text!r}: expected NAME=REFINER[:FIELD=VALUE,...]")
+        raise ValueError(f"variant {text!r}: expected NAME=REFINER[:KEY=VALUE,...]")
     refiner, _, opts = rest.partition(":")
-    fields = {f.name: f for f in dataclasses.fields(PatchesConfig)}
-    kwargs: dict[str, Any] = {"refiner": refiner}
+    fields = variant_fields()
+    values: dict[str, Any] = {"models.refiner": refiner}
     for item in filter(None, opts.split(",")):
         key, sep, value = item.partition("=")
         if not sep or key not in fields:
             raise ValueError(
-                f"variant {name!r}: {item!r} is not FIELD=VALUE with a PatchesConfig field"
+                f"variant {name!r}: {item!r} is not KEY=VALUE with a PatchesConfig key "
+                "(SECTION.FIELD)"
             )
         kind = KINDS.get(str(fields[key].type))
         if kind is None:
             raise ValueError(f"variant {name!r}: field {key} cannot be set here")
         try:
             if kind is list:  # entries joined by "+"; empty: none
-                kwargs[key] = [v for v in value.split("+") if v]
+                values[key] = [v for v in value.split("+") if v]
             elif kind is bool:
                 if value.lower() not in ("true", "false", "1", "0"):
                     raise ValueError(value)
-                kwargs[key] = value.lower() in ("true", "1")
+                values[key] = value.lower() in ("true", "1")
             else:
-                kwargs[key] = kind(value)
+                values[key] = kind(value)
         except ValueError:
             raise ValueError(
                 f"variant {name!r}: field {key} expects {kind.__name__}, got {value!r}"
             ) from None
-    return name, PatchesConfig(**kwargs)
+    config = PatchesConfig()
+    for key, value in values.items():
+        section, _, field = key.rpartition(".")
+        if section:
+            part = dataclasses.replace(getattr(config, section), **{field: value})
+            setattr(config, section, part)
+        else:
+            config = dataclasses.replace(config, **{field: value})
+    return name, config
 
 
 def compare(
@@ -108,7 +130,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(
         prog="python -m graspaff_perception.compare_regions", description=__doc__.split("\n")[0]
     )
-    p.add_argument("variants", nargs="+", help="NAME=REFINER[:FIELD=VALUE,...]")
+    p.add_argument("variants", nargs="+", help="NAME=REFINER[:KEY=VALUE,...]")
     p.add_argument("--eval-seed", type=int, help="the frames of task=eval_perception's seed")
     p.add_argument("--plan-seed", type=int, default=7, help="otherwise: this plan seed")
     p.add_argument("--instance-offset", type=int, default=30_000, help="and instance seeds")

@@ -237,6 +237,22 @@ def voxel_groups(points: FloatArray, voxel: float) -> tuple[IntArray, IntArray]:
     return first[order], rank[inverse.ravel()]
 
 
+def group_boxes(
+    group: IntArray, n_groups: int, values: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Per group (index ``group`` of every row of ``values``), the lower and the upper corner
+    of its rows' box (infinite for an empty group)."""
+    lo = np.full((n_groups, values.shape[1]), np.inf)
+    hi = np.full((n_groups, values.shape[1]), -np.inf)
+    count = np.bincount(group, minlength=n_groups)
+    held = count > 0
+    start = (np.cumsum(count) - count)[held]
+    ordered = values[np.argsort(group, kind="stable")]
+    lo[held] = np.minimum.reduceat(ordered, start, axis=0)
+    hi[held] = np.maximum.reduceat(ordered, start, axis=0)
+    return lo, hi
+
+
 def euclidean_clusters(points: FloatArray, radius: float, min_size: int = 1) -> list[IntArray]:
     """Connected components of the ``radius``-neighbourhood graph, largest first, each at least
     ``min_size`` points."""

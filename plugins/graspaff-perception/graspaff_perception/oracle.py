@@ -14,7 +14,9 @@ import numpy as np
 from graspaff.catalogue import VOCABULARY
 from graspaff.types import CameraFrame, Labels, NoResult, Regions
 from graspaff_perception.frames import check_frame, finite_cloud, frame_truth
-from graspaff_perception.patches import PatchesConfig, regions_from_labels, support_height
+from graspaff_perception.patches.cleanup import regions_from_labels
+from graspaff_perception.patches.config import SegmentConfig
+from graspaff_perception.patches.segment import support_height
 
 STAGE = "imageToLabels"
 REGIONS_STAGE = "regionsFromCloud"
@@ -79,6 +81,6 @@ class OracleRegions:
             return NoResult(REGIONS_STAGE, "no ground truth", detail)
         pts, pix = finite_cloud(frame, np.asarray(mask) > 0)
         labels = np.asarray(mask)[pix[:, 0], pix[:, 1]].astype(np.int64)
-        support = support_height(frame, pts, pix, PatchesConfig()) if len(pts) else None
+        support = support_height(frame, pts, pix, SegmentConfig()) if len(pts) else None
         eye = frame.extrinsics[:3, 3]
         return regions_from_labels(pts, labels, eye, self.config.min_points, support)

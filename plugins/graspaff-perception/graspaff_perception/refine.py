@@ -1,9 +1,9 @@
-"""Point-wise refinement of the patch labels (``regions=patches``, ``refine=true``).
+"""Point-wise refinement of the patch labels (``regions=patches``, ``models.refine=true``).
 
 The patch SVM labels whole patches, so a patch that straddles two regions puts all its
 points on one side of the boundary.  The refiner gives every point of the target its own label
 from the point's shape context and the SVM decision values of its patch
-(:func:`graspaff_perception.patches.point_features`), with an ensemble of small multi-layer
+(:func:`graspaff_perception.patches.features.point_features`), with an ensemble of small multi-layer
 perceptrons fitted with different seeds on different subsets of the points, whose softmax
 outputs are averaged: a single network's confident mistakes (a few far points given another
 region's label) are mostly its own, so the mean is right where one member is wrong.

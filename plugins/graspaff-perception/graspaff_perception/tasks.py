@@ -90,8 +90,8 @@ class TrainPerceptionConfig:
     context_rounds: int = 200  # context model: boosting rounds (31-leaf trees, one a region)
     context_depth: int = 10  # context model: the trees' largest depth
     trim_end_bumps: bool = False  # region models: their features with the end bumps left out
-    # of the extents, as `regions.trim_end_bumps` does at run time (the shipped models were
-    # trained without: false writes them again)
+    # of the extents, as `regions.features.trim_end_bumps` does at run time (the shipped models
+    # were trained without: false writes them again)
     n_episodes: int = 1500  # CNN: scene episodes (one new object instance each)
     views: int = 2  # CNN: head-camera views per episode (rest posture, then jittered)
     test_episodes: int = 210  # CNN: held-out episodes (unseen instances), one view each
@@ -145,6 +145,7 @@ class TrainPerception:
         import torch
 
         from graspaff_perception.patches import PatchesConfig
+        from graspaff_perception.patches.config import FeaturesConfig
         from graspaff_perception.refine import PointEnsemble
         from graspaff_perception.svm import RbfSvm
         from graspaff_perception.train_cnn import (
@@ -165,7 +166,7 @@ class TrainPerception:
         )
 
         c = self.config
-        features = PatchesConfig(trim_end_bumps=c.trim_end_bumps)
+        region_config = PatchesConfig(features=FeaturesConfig(trim_end_bumps=c.trim_end_bumps))
         if c.context and c.refine_instances > 100:
             raise ConfigError(
                 f"task.refine_instances={c.refine_instances}: the refiner's instance seeds "
@@ -197,7 +198,7 @@ class TrainPerception:
                 res = train_region_svm(
                     n_instances=c.region_instances,
                     seed=c.seed,
-                    config=features,
+                    config=region_config,
                     progress=lambda i, n: bar.update(t, completed=i, total=n, info=""),
                 )
                 save_region_svm(
@@ -221,7 +222,7 @@ class TrainPerception:
                     seed=100 + c.seed,
                     max_points=c.refine_points,
                     members=c.refine_members,
-                    config=features,
+                    config=region_config,
                     progress=lambda i, n: bar.update(t, completed=i, total=n, info=""),
                 )
                 meta = _point_model_card(
@@ -245,7 +246,7 @@ class TrainPerception:
                     seed=200 + c.seed,
                     rounds=c.context_rounds,
                     max_depth=c.context_depth,
-                    config=features,
+                    config=region_config,
                     progress=lambda i, n: bar.update(t, completed=i, total=n, info=""),
                 )
                 meta = {
@@ -256,7 +257,7 @@ class TrainPerception:
                     "n_views": got.n_views,
                     "n_points": got.n_points,
                     "points": f"those with the refiner's largest probability under "
-                    f"{PatchesConfig().context_below} among 2000 random points a view",
+                    f"{PatchesConfig().models.context_below} among 2000 random points a view",
                     "rounds": c.context_rounds,
                     "max_depth": c.context_depth,
                     "train_accuracy": got.train_accuracy,

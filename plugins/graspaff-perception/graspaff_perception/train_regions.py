@@ -32,18 +32,10 @@ from graspaff_perception.metrics import (
     region_hausdorff,
     region_rectangle_hausdorff,
 )
-from graspaff_perception.patches import (
-    Decomposition,
-    Patches,
-    PatchesConfig,
-    Target,
-    context_inputs,
-    decompose,
-    downsample,
-    patch_features,
-    point_features,
-    segment_target,
-)
+from graspaff_perception.patches import Patches, PatchesConfig
+from graspaff_perception.patches.decompose import Decomposition, decompose, downsample
+from graspaff_perception.patches.features import context_inputs, patch_features, point_features
+from graspaff_perception.patches.segment import Target, segment_target
 from graspaff_perception.refine import (
     PointEnsemble,
     PointTrees,
@@ -82,12 +74,15 @@ def _decomposed_view(
 ) -> tuple[Target, Decomposition, npt.NDArray[np.int64]] | None:
     """One view segmented and decomposed as at run time, and the ground-truth region of every
     full-resolution target point."""
-    target = segment_target(lf.frame, config)
+    target = segment_target(lf.frame, config.segment, config.seed)
     if isinstance(target, NoResult):
         return None
     truth = lf.region_mask[target.pixels[:, 0], target.pixels[:, 1]].astype(np.int64)
-    small = downsample(target.points, config.max_points, config.seed)
-    dec = decompose(small, lf.frame.extrinsics[:3, 3], config, support_z=target.support_z)
+    small = downsample(target.points, config.decompose.max_points, config.seed)
+    eye = lf.frame.extrinsics[:3, 3]
+    dec = decompose(
+        small, eye, config.decompose, config.features, config.seed, support_z=target.support_z
+    )
     return target, dec, truth
 
 
@@ -120,7 +115,7 @@ def point_dataset(
     """Features and ground-truth region of (at most ``per_view``, a random subset of) the
     full-resolution target points of one view, as the refiner sees them at run time, or with
     ``refiner`` as the context model sees them: of those, the ones the refiner is unsure of
-    (``config.context_below``), with the inputs that :func:`context_inputs` lays out (the
+    (``config.models.context_below``), with the inputs that :func:`context_inputs` lays out (the
     context features from its probabilities on all the view's points)."""
     got = _decomposed_view(lf, config)
     if got is None:
@@ -135,7 +130,7 @@ def point_dataset(
         x = point_features(dec, scores, target.points)
         prob = refiner.probabilities(x)
         ctx = context_features(target.points, target.pixels, prob)
-        idx = idx[unsure_points(prob[idx], ctx[idx], config.context_below)]
+        idx = idx[unsure_points(prob[idx], ctx[idx], config.models.context_below)]
         x = context_inputs(dec, target.points[idx], x[idx], ctx[idx])
     y = truth[idx]
     return x[y > 0], y[y > 0]

@@ -86,15 +86,20 @@ def test_the_cloud_crop_segments_with_the_configured_regions_fields() -> None:
     unlabelled = dataclasses.replace(
         box_scene_frame(), segmentation=np.zeros_like(box_scene_frame().segmentation)
     )
-    got = cloud_segmentation({"name": "patches", "group_gap_m": 0.02, "min_object_points": 10**6})
-    assert got.group_gap_m == 0.02 and got.min_object_points == 10**6
+    tight = {"group_gap_m": 0.02, "min_object_points": 10**6}
+    got = cloud_segmentation({"name": "patches", "segment": tight})
+    assert got.segment.group_gap_m == 0.02 and got.segment.min_object_points == 10**6
     assert object_crop(unlabelled, "cloud", False, got) is None  # the box is too small now
     assert object_crop(unlabelled, "cloud", False, cloud_segmentation({})) is not None
     assert cloud_segmentation({"name": "oracle", "min_points": 5}) == PatchesConfig()
-    with pytest.raises(ConfigError, match=r"perception\.segmentation\.group_gap: .*not in"):
-        cloud_segmentation({"name": "patches", "group_gap": 0.02})
-    with pytest.raises(ConfigError, match=r"perception\.segmentation\.min_object_points: .*'many'"):
-        CnnPerception(CnnConfig(segmentation={"min_object_points": "many"}))
+    wrong = r"perception\.segmentation\.segment\.group_gap: .*not in"
+    with pytest.raises(ConfigError, match=wrong):
+        cloud_segmentation({"name": "patches", "segment": {"group_gap": 0.02}})
+    with pytest.raises(ConfigError, match=r"perception\.segmentation\.group_gap_m: .*not in"):
+        cloud_segmentation({"name": "patches", "group_gap_m": 0.02})  # a section's key, flat
+    many = r"perception\.segmentation\.segment\.min_object_points: .*'many'"
+    with pytest.raises(ConfigError, match=many):
+        CnnPerception(CnnConfig(segmentation={"segment": {"min_object_points": "many"}}))
 
 
 def test_cnn_crop_fallback_is_checked_and_reported() -> None:

@@ -7,24 +7,29 @@ from graspaff_perception.patches import PatchesConfig
 
 def test_variants_parse_into_typed_configs() -> None:
     name, config = parse_variant(
-        "loose=/tmp/r.npz:component_max_confidence=0.9,component_min_main=0"
+        "loose=/tmp/r.npz:cleanup.component_max_confidence=0.9,cleanup.component_min_main=0"
     )
-    assert name == "loose" and config.refiner == "/tmp/r.npz"
-    assert config.component_max_confidence == 0.9 and config.component_min_main == 0
+    assert name == "loose" and config.models.refiner == "/tmp/r.npz"
+    cleanup = config.cleanup
+    assert cleanup.component_max_confidence == 0.9 and cleanup.component_min_main == 0
     assert parse_variant("shipped=") == ("shipped", PatchesConfig())
-    assert parse_variant("raw=:clean_components=false")[1].clean_components is False
-    alone = parse_variant("alone=:more_sets=,draws=1")[1]
+    assert parse_variant("raw=:cleanup.clean_components=false")[1].cleanup.clean_components is False
+    alone = parse_variant("alone=:models.more_sets=,models.draws=1")[1].models
     assert alone.more_sets == [] and alone.draws == 1
-    assert parse_variant("two=:more_sets=a+/tmp/b,draws=3")[1].more_sets == ["a", "/tmp/b"]
+    two = parse_variant("two=:models.more_sets=a+/tmp/b,models.draws=3,seed=4")[1]
+    assert two.models.more_sets == ["a", "/tmp/b"] and two.seed == 4
+    assert PatchesConfig().models.more_sets == ["regions_seed1000"]  # the default left alone
 
 
 @pytest.mark.parametrize(
     ("text", "message"),
     [
         ("no-equals", "expected NAME=REFINER"),
-        ("x=:no_such_field=1", "not FIELD=VALUE with a PatchesConfig field"),
-        ("x=:component_min_main=1.5", "component_min_main expects int, got '1.5'"),
-        ("x=:clean_components=maybe", "clean_components expects bool"),
+        ("x=:no_such_field=1", "not KEY=VALUE with a PatchesConfig key"),
+        ("x=:component_min_main=0", "not KEY=VALUE with a PatchesConfig key"),
+        ("x=:cleanup=1", "not KEY=VALUE with a PatchesConfig key"),
+        ("x=:cleanup.component_min_main=1.5", "component_min_main expects int, got '1.5'"),
+        ("x=:cleanup.clean_components=maybe", "clean_components expects bool"),
     ],
 )
 def test_bad_variants_name_the_field_and_what_was_expected(text: str, message: str) -> None:
@@ -42,10 +47,8 @@ def test_a_missing_refiner_is_reported_before_any_rendering(tmp_path, capsys) ->
 def test_identical_variants_score_alike_on_the_same_frames(tmp_path) -> None:
     pytest.importorskip("graspaff_sapien.scenes")
     out = tmp_path / "cmp.json"
-    assert (
-        main(["a=", "b=", "raw=:clean_components=false", "--n-images", "2", "--json", str(out)])
-        == 0
-    )
+    raw = "raw=:cleanup.clean_components=false"
+    assert main(["a=", "b=", raw, "--n-images", "2", "--json", str(out)]) == 0
     got = json.loads(out.read_text())
     a, b = got["variants"]["a"], got["variants"]["b"]
     assert a == b  # the same frames and the same config: the same figures, whatever they are

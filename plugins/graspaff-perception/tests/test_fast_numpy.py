@@ -8,15 +8,15 @@ from graspaff_perception.geometry import (
     _covariance,
     euclidean_clusters,
     finite_rows,
+    group_boxes,
     median,
     percentile,
     row_norms,
 )
-from graspaff_perception.patches import (
+from graspaff_perception.patches.decompose import (
     _centre_distances,
     _first_in_group,
     _first_min,
-    _patch_boxes,
     _sq_dist,
 )
 from graspaff_perception.refine import _row_reduce
@@ -83,7 +83,7 @@ def test_patch_boxes_leave_empty_patches_unbounded() -> None:
     rng = np.random.default_rng(3)
     values = rng.normal(size=(200, 3))
     patch = rng.choice([0, 1, 3], 200)  # patch 2 and 4 are empty
-    lo, hi = _patch_boxes(patch, 5, values)
+    lo, hi = group_boxes(patch, 5, values)
     for p in range(5):
         if p in (2, 4):
             assert np.all(lo[p] == np.inf) and np.all(hi[p] == -np.inf)

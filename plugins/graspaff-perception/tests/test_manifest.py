@@ -12,6 +12,7 @@ from graspaff_perception.manifest import (
     write_manifest,
 )
 from graspaff_perception.patches import Patches, PatchesConfig
+from graspaff_perception.patches.config import ModelsConfig
 
 MODELS = Path(__file__).resolve().parents[1] / "graspaff_perception" / "models"
 
@@ -37,10 +38,12 @@ def test_a_changed_model_file_is_refused_naming_it(tmp_path: Path) -> None:
         check_model_file(tmp_path / "regions_refine.npz")
     stage = Patches(
         PatchesConfig(
-            model=str(tmp_path / "regions_svm.npz"),
-            refiner=str(tmp_path / "regions_refine.npz"),
-            context_model=str(tmp_path / "regions_context.npz"),
-            more_sets=[],
+            models=ModelsConfig(
+                model=str(tmp_path / "regions_svm.npz"),
+                refiner=str(tmp_path / "regions_refine.npz"),
+                context_model=str(tmp_path / "regions_context.npz"),
+                more_sets=[],
+            )
         )
     )
     assert "regions_refine.npz" in stage.model_error and "does not match" in stage.model_error

@@ -2,10 +2,10 @@ import dataclasses
 
 import numpy as np
 import pytest
-from graspaff_perception.patches import (
+from graspaff_perception.patches.decompose import Decomposition
+from graspaff_perception.patches.features import (
     N_POINT_DISTANCES,
     N_POINT_FEATURES,
-    Decomposition,
     context_inputs,
     point_distances,
     point_features,

@@ -10,30 +10,33 @@ from graspaff_perception.geometry import (
     ransac_plane,
     separating_plane,
 )
-from graspaff_perception.patches import (
+from graspaff_perception.patches import Patches, PatchesConfig
+from graspaff_perception.patches.cleanup import clean_components, fill_islands, snap_boundaries
+from graspaff_perception.patches.config import (
+    CleanupConfig,
+    DecomposeConfig,
+    FeaturesConfig,
+    ModelsConfig,
+    SegmentConfig,
+)
+from graspaff_perception.patches.decompose import Decomposition, _graph, _kmeans, _split, decompose
+from graspaff_perception.patches.features import (
     N_FEATURES,
-    Decomposition,
-    Patches,
-    PatchesConfig,
-    _graph,
-    _kmeans,
-    _split,
     canonical_frame,
-    clean_components,
-    decompose,
     end_bumps,
-    fill_islands,
     footprint_axes,
     footprint_fill,
+    patch_features,
+    point_features,
+    taller_end,
+)
+from graspaff_perception.patches.models import draw
+from graspaff_perception.patches.segment import (
     join_mixed_pixels,
     mixed_pixels,
     object_groups,
-    patch_features,
-    point_features,
     segment_target,
-    snap_boundaries,
     support_plane,
-    taller_end,
 )
 from graspaff_perception.synthetic import blank_frame, box_scene_frame, boxes_scene_frame
 
@@ -78,7 +81,7 @@ def test_pca_plane_of_tilted_patch() -> None:
 @pytest.mark.parametrize("use_mask", [True, False])
 def test_segmentation_of_a_box_on_a_table(use_mask: bool) -> None:
     frame = box_scene_frame()
-    got = segment_target(frame, PatchesConfig(use_sim_mask=use_mask))
+    got = segment_target(frame, SegmentConfig(use_sim_mask=use_mask))
     assert not isinstance(got, NoResult), got
     in_mask = frame.segmentation[got.pixels[:, 0], got.pixels[:, 1]] == 7
     assert in_mask.mean() > 0.97
@@ -96,7 +99,7 @@ def test_the_support_plane_is_refitted_clear_of_the_objects_bottoms() -> None:
     bottoms = np.column_stack(
         [rng.uniform(0.2, 0.4, 1500), rng.uniform(-0.4, 0.4, 1500), rng.uniform(0, 0.006, 1500)]
     )
-    found = support_plane(np.vstack([table, bottoms]), PatchesConfig())
+    found = support_plane(np.vstack([table, bottoms]), SegmentConfig())
     assert found is not None
     plane, roughness = found
     tilt = np.degrees(np.arccos(plane.normal[2]))
@@ -110,7 +113,7 @@ def test_segmentation_keeps_a_flat_object_whole() -> None:
     """A 16 x 3 cm plate 5 mm tall (a knife's or a spatula's blade): without the mask, all its
     points above a tenth of a millimetre, not only those above a centimetre's lift."""
     frame = boxes_scene_frame([((-0.08, -0.015, 0), (0.08, 0.015, 0.005), 7)], 240, 320, 280)
-    got = segment_target(frame, PatchesConfig(use_sim_mask=False))
+    got = segment_target(frame, SegmentConfig(use_sim_mask=False))
     assert not isinstance(got, NoResult), got
     assert (frame.segmentation[got.pixels[:, 0], got.pixels[:, 1]] == 7).all()
     assert len(got.pixels) > 0.98 * (frame.segmentation == 7).sum()
@@ -129,11 +132,11 @@ def test_parts_seen_across_a_depth_step_are_one_object() -> None:
         320,
         280,
     )
-    got = segment_target(frame, PatchesConfig(use_sim_mask=False))
+    got = segment_target(frame, SegmentConfig(use_sim_mask=False))
     assert not isinstance(got, NoResult), got
     assert (frame.segmentation[got.pixels[:, 0], got.pixels[:, 1]] == 7).all()
     assert len(got.pixels) > 0.98 * (frame.segmentation == 7).sum()
-    apart = segment_target(frame, PatchesConfig(use_sim_mask=False, group_gap_m=0.02))
+    apart = segment_target(frame, SegmentConfig(use_sim_mask=False, group_gap_m=0.02))
     assert not isinstance(apart, NoResult)
     assert len(apart.pixels) < 0.8 * (frame.segmentation == 7).sum()
 
@@ -141,7 +144,7 @@ def test_parts_seen_across_a_depth_step_are_one_object() -> None:
 def test_an_object_off_the_support_is_no_target() -> None:
     """Without the mask, a box floating 5 cm above the table (nothing resting on the support)
     is a typed no-result that says why."""
-    got = segment_target(box_scene_frame(lift=0.05), PatchesConfig(use_sim_mask=False))
+    got = segment_target(box_scene_frame(lift=0.05), SegmentConfig(use_sim_mask=False))
     assert isinstance(got, NoResult) and got.reason == "no object found"
     assert "none on the support" in got.detail
 
@@ -169,11 +172,11 @@ def test_a_silhouettes_in_between_pixels_join_the_object() -> None:
     seg[v - 1, u] = 7
     mixed = dataclasses.replace(frame, depth=depth, segmentation=seg)
     row = {(int(a) - 1, int(b)) for a, b in zip(v, u, strict=True)}
-    got = segment_target(mixed, PatchesConfig(use_sim_mask=False))
+    got = segment_target(mixed, SegmentConfig(use_sim_mask=False))
     assert not isinstance(got, NoResult), got
     assert row <= {(int(a), int(b)) for a, b in got.pixels}
     assert (seg[got.pixels[:, 0], got.pixels[:, 1]] == 7).all()
-    off = segment_target(mixed, PatchesConfig(use_sim_mask=False, mixed_step_m=0.0))
+    off = segment_target(mixed, SegmentConfig(use_sim_mask=False, mixed_step_m=0.0))
     assert not isinstance(off, NoResult)
     assert not row & {(int(a), int(b)) for a, b in off.pixels}
     # the join itself: only pixels that touch the chosen ones, through other mixed pixels
@@ -207,13 +210,13 @@ def test_object_groups_join_near_touching_clusters_and_split_what_is_too_wide() 
 @pytest.mark.parametrize("use_mask", [True, False])
 def test_support_height_is_the_table_not_the_lowest_visible_point(use_mask: bool) -> None:
     frame = box_scene_frame(lift=0.02)  # the lowest visible point is 2 cm above the table
-    got = segment_target(frame, PatchesConfig(use_sim_mask=use_mask))
+    got = segment_target(frame, SegmentConfig(use_sim_mask=use_mask))
     assert not isinstance(got, NoResult), got
     assert got.points[:, 2].min() > 0.019
     assert got.support_z == pytest.approx(0.0, abs=0.002)
     # no table around the target (nothing but the object in view): its lowest point
     alone = dataclasses.replace(frame, depth=np.where(frame.segmentation == 7, frame.depth, 0.0))
-    got = segment_target(alone, PatchesConfig(use_sim_mask=True))
+    got = segment_target(alone, SegmentConfig(use_sim_mask=True))
     assert not isinstance(got, NoResult)
     assert got.support_z == pytest.approx(got.points[:, 2].min())
 
@@ -323,10 +326,11 @@ def test_the_extents_leave_the_end_bumps_out() -> None:
         ]
     )
     eye = np.array([0.5, 0.0, 0.5])
-    trimmed = decompose(block, eye, PatchesConfig(), support_z=0.0)
+    trimmed = decompose(block, eye, DecomposeConfig(), FeaturesConfig(), support_z=0.0)
     assert trimmed.extent is not None and (~trimmed.extent).sum() > 20
     np.testing.assert_allclose(trimmed.context.ext[0], 0.10, atol=5e-4)
-    whole = decompose(block, eye, PatchesConfig(trim_end_bumps=False), support_z=0.0)
+    untrimmed = FeaturesConfig(trim_end_bumps=False)
+    whole = decompose(block, eye, DecomposeConfig(), untrimmed, support_z=0.0)
     assert whole.extent is None
     np.testing.assert_allclose(whole.context.ext[0], 0.103, atol=5e-4)
 
@@ -399,9 +403,8 @@ def test_edge_on_rule_leaves_inner_walls_seen_well_and_vertical_normals() -> Non
 
 def test_decomposition_covers_every_point_with_small_patches() -> None:
     frame = box_scene_frame()
-    pts = segment_target(frame, PatchesConfig()).points  # type: ignore[union-attr]
-    cfg = PatchesConfig()
-    dec = decompose(pts, frame.extrinsics[:3, 3], cfg)
+    pts = segment_target(frame, SegmentConfig()).points  # type: ignore[union-attr]
+    dec = decompose(pts, frame.extrinsics[:3, 3], DecomposeConfig(), FeaturesConfig())
     assert dec.patch.shape == (len(pts),)
     sizes = np.bincount(dec.patch)
     assert sizes.min() > 0 and len(sizes) >= 4
@@ -537,12 +540,12 @@ def test_patches_stage_on_a_synthetic_box() -> None:
     out = Patches(PatchesConfig())(box_scene_frame())
     assert isinstance(out, Regions)
     for r, region in out.regions.items():
-        assert r in (1, 2, 3) and len(region.points) >= PatchesConfig().min_region_points
+        assert r in (1, 2, 3) and len(region.points) >= PatchesConfig().cleanup.min_region_points
         assert region.normal is not None and abs(np.linalg.norm(region.normal) - 1) < 1e-9
 
 
 def test_bad_inputs_give_typed_no_results() -> None:
-    stage = Patches(PatchesConfig(use_sim_mask=False))
+    stage = Patches(PatchesConfig(segment=SegmentConfig(use_sim_mask=False)))
     empty = stage(blank_frame())
     assert isinstance(empty, NoResult) and empty.reason == "empty cloud"
     frame = blank_frame()
@@ -554,7 +557,7 @@ def test_bad_inputs_give_typed_no_results() -> None:
     wrong_dtype = dataclasses.replace(frame, rgb=np.zeros((60, 80, 3), np.float32))
     got = stage(wrong_dtype)
     assert isinstance(got, NoResult) and got.reason == "bad image"
-    masked = Patches(PatchesConfig(use_sim_mask=True))(frame)  # target_id 0
+    masked = Patches(PatchesConfig(segment=SegmentConfig(use_sim_mask=True)))(frame)  # target_id 0
     assert isinstance(masked, NoResult) and masked.reason == "no object found"
     assert isinstance(stage("not a frame"), NoResult)  # type: ignore[arg-type]
     # a table and nothing on it
@@ -564,7 +567,8 @@ def test_bad_inputs_give_typed_no_results() -> None:
 
 
 def test_missing_model_is_a_no_result(tmp_path) -> None:
-    got = Patches(PatchesConfig(model=str(tmp_path / "none.npz")))(box_scene_frame())
+    missing = ModelsConfig(model=str(tmp_path / "none.npz"))
+    got = Patches(PatchesConfig(models=missing))(box_scene_frame())
     assert isinstance(got, NoResult) and got.reason == "no model"
 
 
@@ -583,9 +587,10 @@ def test_clean_components_keeps_pieces_too_big_to_be_strays() -> None:
 
 
 def test_refiner_is_optional_and_a_missing_one_is_a_no_result(tmp_path) -> None:
-    plain = Patches(PatchesConfig(refine=False))(box_scene_frame())
+    plain = Patches(PatchesConfig(models=ModelsConfig(refine=False)))(box_scene_frame())
     assert isinstance(plain, Regions)
-    got = Patches(PatchesConfig(refiner=str(tmp_path / "none.npz")))(box_scene_frame())
+    missing = ModelsConfig(refiner=str(tmp_path / "none.npz"))
+    got = Patches(PatchesConfig(models=missing))(box_scene_frame())
     assert isinstance(got, NoResult) and got.reason == "no model" and "refiner" in got.detail
 
 
@@ -594,49 +599,53 @@ def test_unusable_model_files_are_named_in_the_no_result(tmp_path) -> None:
 
     broken = tmp_path / "broken.npz"
     broken.write_bytes(b"not a zip archive")
-    got = Patches(PatchesConfig(refiner=str(broken)))(box_scene_frame())
+    got = Patches(PatchesConfig(models=ModelsConfig(refiner=str(broken))))(box_scene_frame())
     assert isinstance(got, NoResult) and got.reason == "no model" and str(broken) in got.detail
     rng = np.random.default_rng(0)
     other = tmp_path / "other.npz"  # a refiner fitted on 4 features: the SVM gives 19
     small = fit_point_mlp(rng.normal(size=(60, 4)), np.repeat([1, 2, 3], 20), (4,), max_iter=5)
     PointEnsemble((small,)).save(other)
-    got = Patches(PatchesConfig(refiner=str(other)))(box_scene_frame())
+    got = Patches(PatchesConfig(models=ModelsConfig(refiner=str(other))))(box_scene_frame())
     assert isinstance(got, NoResult) and "takes 4 features, expected 19" in got.detail
 
 
 def test_context_model_is_optional_and_an_unusable_one_is_named(tmp_path) -> None:
     from graspaff_perception.refine import PointEnsemble, fit_point_mlp, fit_point_trees
 
-    plain = Patches(PatchesConfig(context=False))
+    plain = Patches(PatchesConfig(models=ModelsConfig(context=False)))
     assert plain.context is None and isinstance(plain(box_scene_frame()), Regions)
-    got = Patches(PatchesConfig(context_model=str(tmp_path / "none.npz")))(box_scene_frame())
+    missing = ModelsConfig(context_model=str(tmp_path / "none.npz"))
+    got = Patches(PatchesConfig(models=missing))(box_scene_frame())
     assert isinstance(got, NoResult) and got.reason == "no model"
-    assert "context model" in got.detail and "regions.context=false" in got.detail
+    assert "context model" in got.detail and "regions.models.context=false" in got.detail
     rng = np.random.default_rng(0)
     other = tmp_path / "other.npz"  # fitted on the refiner's 19 inputs only: 38 expected
     fit_point_trees(rng.normal(size=(60, 19)), np.repeat([1, 2, 3], 20), rounds=2).save(other)
-    got = Patches(PatchesConfig(context_model=str(other)))(box_scene_frame())
+    got = Patches(PatchesConfig(models=ModelsConfig(context_model=str(other))))(box_scene_frame())
     assert isinstance(got, NoResult) and "takes 19 features, expected 38" in got.detail
     two = tmp_path / "two.npz"  # the right width, but regions 1 and 2 only
     fit_point_trees(rng.normal(size=(60, 38)), np.repeat([1, 2], 30), rounds=2).save(two)
-    got = Patches(PatchesConfig(context_model=str(two)))(box_scene_frame())
+    got = Patches(PatchesConfig(models=ModelsConfig(context_model=str(two))))(box_scene_frame())
     assert isinstance(got, NoResult) and got.reason == "no model"
     assert "gives regions [1, 2], the refiner [1, 2, 3]" in got.detail
     mlp = tmp_path / "mlp.npz"  # a perceptron file where trees are expected
     small = fit_point_mlp(rng.normal(size=(60, 38)), np.repeat([1, 2, 3], 20), (4,), max_iter=5)
     PointEnsemble((small,)).save(mlp)
-    got = Patches(PatchesConfig(context_model=str(mlp)))(box_scene_frame())
+    got = Patches(PatchesConfig(models=ModelsConfig(context_model=str(mlp))))(box_scene_frame())
     assert isinstance(got, NoResult) and "unreadable region context model" in got.detail
     assert "holds no trees" in got.detail
 
 
 def test_the_context_model_reads_only_the_points_the_refiner_was_unsure_of() -> None:
     frame = box_scene_frame()
-    one = PatchesConfig(draws=1, more_sets=[])  # the draws' mean probabilities are less sure
-    refiner_only = Patches(dataclasses.replace(one, context=False)).run(frame)[1]
-    none_unsure = Patches(dataclasses.replace(one, context_below=0.0)).run(frame)[1]
-    np.testing.assert_array_equal(none_unsure["point_labels"], refiner_only["point_labels"])
-    impl = Patches(PatchesConfig(context_below=1.01))  # every point re-read
+    one = ModelsConfig(draws=1, more_sets=[])  # the draws' mean probabilities are less sure
+    refiner_only = PatchesConfig(models=dataclasses.replace(one, context=False))
+    none_unsure = PatchesConfig(models=dataclasses.replace(one, context_below=0.0))
+    np.testing.assert_array_equal(
+        Patches(none_unsure).run(frame)[1]["point_labels"],
+        Patches(refiner_only).run(frame)[1]["point_labels"],
+    )
+    impl = Patches(PatchesConfig(models=ModelsConfig(context_below=1.01)))  # every point re-read
     seen: list[int] = []
     assert len(impl.sets) == 2
     for models in impl.sets:
@@ -648,26 +657,25 @@ def test_the_context_model_reads_only_the_points_the_refiner_was_unsure_of() -> 
 
         object.__setattr__(models.context, "probabilities", spy)
     info = impl.run(frame)[1]
-    assert seen == [len(info["points"])] * impl.config.draws  # once a draw, by its set
+    assert seen == [len(info["points"])] * impl.config.models.draws  # once a draw, by its set
 
 
 def test_draws_average_the_refiners_probabilities_dealt_to_the_model_sets_in_turn() -> None:
     frame = box_scene_frame()
     config = PatchesConfig(
-        draws=3,
-        max_points=60,  # the box shows 198 points: each draw keeps other ones
-        context=False,
-        clean_components=False,
-        fill_islands=False,
-        snap_planes=False,
+        decompose=DecomposeConfig(max_points=60),  # the box shows 198 points: each draw keeps
+        # other ones
+        models=ModelsConfig(draws=3, context=False),
+        cleanup=CleanupConfig(clean_components=False, fill_islands=False, snap_planes=False),
     )
     stage = Patches(config)
     assert [m.svm for m in stage.sets] == [stage.svm, stage.sets[1].svm]
     assert stage.sets[0].svm is not stage.sets[1].svm  # the shipped second set
-    target = segment_target(frame, config)
-    assert not isinstance(target, NoResult) and len(target.points) > 2 * config.max_points
+    target = segment_target(frame, config.segment)
+    assert not isinstance(target, NoResult)
+    assert len(target.points) > 2 * config.decompose.max_points
     eye = frame.extrinsics[:3, 3]
-    draws = [stage._draw(target, eye, seed) for seed in (0, 1, 2)]
+    draws = [draw(target, eye, config, seed) for seed in (0, 1, 2)]
     assert not np.array_equal(draws[0][0].points, draws[1][0].points)
     readers = [stage.sets[0], stage.sets[1], stage.sets[0]]  # draw k: set k mod 2
     prob = []
@@ -680,36 +688,41 @@ def test_draws_average_the_refiners_probabilities_dealt_to_the_model_sets_in_tur
     classes = readers[0].refiner.classes  # type: ignore[union-attr]
     np.testing.assert_array_equal(info["point_labels"], classes[mean.argmax(1)])
     np.testing.assert_array_equal(info["decomposition"].points, draws[0][0].points)
-    alone = dataclasses.replace(config, draws=1, more_sets=[])
-    one = Patches(alone).run(frame)[1]["point_labels"]
+
+    def drawn(n: int, **more: Any) -> PatchesConfig:
+        models = dataclasses.replace(config.models, draws=n, **more)
+        return dataclasses.replace(config, models=models)
+
+    one = Patches(drawn(1, more_sets=[])).run(frame)[1]["point_labels"]
     np.testing.assert_array_equal(one, classes[prob[0].argmax(1)])
-    with pytest.raises(ConfigError, match=r"regions\.draws must be at least 1, got 0"):
-        Patches(dataclasses.replace(config, draws=0))
-    with pytest.raises(ConfigError, match=r"regions\.draws=1: the 2 model sets .* read a draw"):
-        Patches(dataclasses.replace(config, draws=1))
+    with pytest.raises(ConfigError, match=r"regions\.models\.draws must be at least 1, got 0"):
+        Patches(drawn(0))
+    with pytest.raises(ConfigError, match=r"models\.draws=1: the 2 model sets .* read a draw"):
+        Patches(drawn(1))
 
 
 def test_a_missing_or_mismatched_model_set_is_named_in_the_no_result(tmp_path) -> None:
-    from graspaff_perception.patches import MODEL_DIR, SET_FILES, set_folder
+    from graspaff_perception.patches.models import MODEL_DIR, SET_FILES, set_folder
     from graspaff_perception.svm import RbfSvm
 
     assert set_folder("regions_seed1000") == MODEL_DIR / "regions_seed1000"
     assert set_folder(str(tmp_path)) == tmp_path
-    got = Patches(PatchesConfig(more_sets=[str(tmp_path / "nowhere")]))(box_scene_frame())
+    nowhere = ModelsConfig(more_sets=[str(tmp_path / "nowhere")])
+    got = Patches(PatchesConfig(models=nowhere))(box_scene_frame())
     assert isinstance(got, NoResult) and got.reason == "no model"
-    assert "regions.more_sets entry" in got.detail and "nowhere" in got.detail
+    assert "regions.models.more_sets entry" in got.detail and "nowhere" in got.detail
     svm, meta = RbfSvm.load(MODEL_DIR / SET_FILES[0])
     two = dataclasses.replace(svm, classes=svm.classes[::-1].copy())  # regions listed otherwise
     two.save(tmp_path / SET_FILES[0], meta)
     for name in SET_FILES[1:]:
         (tmp_path / name).write_bytes((MODEL_DIR / name).read_bytes())
-    got = Patches(PatchesConfig(more_sets=[str(tmp_path)]))(box_scene_frame())
+    got = Patches(PatchesConfig(models=ModelsConfig(more_sets=[str(tmp_path)])))(box_scene_frame())
     assert isinstance(got, NoResult) and got.reason == "no model"
     assert f"the SVM in {tmp_path}" in got.detail and "other than the first set's" in got.detail
 
 
 def test_keep_regions_lets_the_context_move_a_boundary_but_not_remove_a_region() -> None:
-    from graspaff_perception.patches import keep_regions
+    from graspaff_perception.patches.models import keep_regions
 
     before = np.array([1] * 20 + [2] * 8 + [3] * 3)
     moved = np.array([1] * 22 + [2] * 6 + [1] * 3)  # region 2 shrinks to 6, region 3 goes
@@ -897,19 +910,20 @@ def test_fill_islands_on_no_points_returns_no_labels() -> None:
 
 
 def test_a_region_is_reported_from_min_region_points(monkeypatch) -> None:
-    k = PatchesConfig().min_region_points
+    k = PatchesConfig().cleanup.min_region_points
     assert k >= 3  # a region's plane needs three points
     config = PatchesConfig(
-        refine=False, clean_components=False, fill_islands=False, snap_planes=False
+        models=ModelsConfig(refine=False),
+        cleanup=CleanupConfig(clean_components=False, fill_islands=False, snap_planes=False),
     )
     stage = Patches(config)
 
-    def label(self, target, eye):  # region 1 but for k points of region 2, k - 1 of region 3
+    def label(sets, target, eye, config):  # region 1 but for k points of region 2, k - 1 of 3
         labels = np.ones(len(target.points), np.int64)
         labels[:k], labels[k : 2 * k - 1] = 2, 3
         return None, labels, np.ones(len(labels))
 
-    monkeypatch.setattr(Patches, "label", label)
+    monkeypatch.setattr("graspaff_perception.patches.stage.label_points", label)
     regions, _ = stage.run(box_scene_frame())
     assert isinstance(regions, Regions)
     assert sorted(regions.regions) == [1, 2]

@@ -19,6 +19,7 @@ def test_scene_frames_labels_and_stages(renderer) -> None:
     from graspaff_perception.cnn import DEFAULT_WEIGHTS, CnnConfig, CnnPerception
     from graspaff_perception.grasp_pose import DominantPlane, DominantPlaneConfig
     from graspaff_perception.patches import Patches, PatchesConfig
+    from graspaff_perception.patches.config import SegmentConfig
     from graspaff_perception.train_regions import view_hausdorff
 
     from graspaff.types import GripperPose, Labels, NoResult, Regions
@@ -35,7 +36,8 @@ def test_scene_frames_labels_and_stages(renderer) -> None:
     assert target.sum() > 200
     assert set(np.unique(lf.region_mask[target])) <= {1, 2, 3}
     for use_mask in (True, False):
-        regions, info = Patches(PatchesConfig(use_sim_mask=use_mask)).run(frame)
+        config = PatchesConfig(segment=SegmentConfig(use_sim_mask=use_mask))
+        regions, info = Patches(config).run(frame)
         assert isinstance(regions, Regions), regions
         d3, d2 = view_hausdorff(lf, regions, info)  # type: ignore[misc]
         assert 0 <= d3 <= 1 and 0 <= d2 <= 1
@@ -49,17 +51,17 @@ def test_scene_frames_labels_and_stages(renderer) -> None:
 
 
 def test_the_context_model_is_trained_on_what_it_sees_at_run_time(renderer) -> None:
-    from graspaff_perception.patches import (
-        N_POINT_DISTANCES,
-        Patches,
-        PatchesConfig,
-        point_distances,
-    )
+    from graspaff_perception.patches import Patches, PatchesConfig
+    from graspaff_perception.patches.config import CleanupConfig, ModelsConfig
+    from graspaff_perception.patches.features import N_POINT_DISTANCES, point_distances
     from graspaff_perception.refine import context_features, unsure_points
     from graspaff_perception.train_regions import point_dataset
 
     lf = renderer.render("kitchen", "mug", 10_001, np.random.default_rng(1), views=1)[0]
-    config = PatchesConfig(clean_components=False, fill_islands=False, draws=1, more_sets=[])
+    config = PatchesConfig(
+        models=ModelsConfig(draws=1, more_sets=[]),
+        cleanup=CleanupConfig(clean_components=False, fill_islands=False),
+    )
     stage = Patches(config)
     assert stage.svm is not None and stage.refiner is not None and stage.context is not None
     _, info = stage.run(lf.frame)
@@ -78,7 +80,7 @@ def test_the_context_model_is_trained_on_what_it_sees_at_run_time(renderer) -> N
     prob = np.empty((n, 3))
     prob[order] = stage.refiner.probabilities(every[0])  # in the run's order
     ctx = context_features(info["points"], info["pixels"], prob)
-    unsure = unsure_points(prob, ctx, config.context_below)[order]
+    unsure = unsure_points(prob, ctx, config.models.context_below)[order]
     assert 0 < unsure.sum() < n
     k = stage.refiner.n_features
     np.testing.assert_array_equal(x[:, :k], every[0][unsure])

@@ -183,10 +183,11 @@ def test_the_training_command_twice_gives_the_same_models(tmp_path: Path, monkey
 def test_no_mask_gives_the_crop_the_regions_segmentation() -> None:
     """experiment=no_mask: the CNN's crop segments with the run's regions config, overrides
     included, so a sweep over regions.* moves both."""
-    cfg, registries = compose(["experiment=no_mask", "regions.group_gap_m=0.02"])
+    cfg, registries = compose(["experiment=no_mask", "regions.segment.group_gap_m=0.02"])
     cnn = registries["perception"].build(cfg.perception)
-    assert cnn.segmentation.group_gap_m == 0.02 and not cnn.segmentation.use_sim_mask
-    assert registries["regions"].build(cfg.regions).config.group_gap_m == 0.02
+    segment = cnn.segmentation.segment
+    assert segment.group_gap_m == 0.02 and not segment.use_sim_mask
+    assert registries["regions"].build(cfg.regions).config.segment.group_gap_m == 0.02
 
 
 def test_eval_perception_without_the_mask(tmp_path: Path) -> None:

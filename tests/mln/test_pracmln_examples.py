@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from numpy.typing import ArrayLike
 
 from graspaff.mln import MLN, Database, MLNSyntaxError, compile_mln, learn, read_databases
 from graspaff.mln.cli import _close, main
@@ -81,19 +82,28 @@ def test_exact_answers_equal_pracmln_enumeration_ask(examples: Path, name: str) 
                 assert p in (0.0, 1.0), (entry["mln"], atom)
 
 
-def _objective(mln: MLN, learnt: MLN, dbs: list[Database]) -> tuple[float, float]:
-    """BPLL objective (negative log pseudo-likelihood) at weight 0 and at the learnt weights."""
+def _objective(mln: MLN, dbs: list[Database], *weights: ArrayLike) -> list[float]:
+    """BPLL objective (negative log pseudo-likelihood) at pracmln's start (``#fixweight`` and
+    hard formulas at their weights, the others 0), then at each of ``weights``."""
     from graspaff.mln.ground import ground_mln
     from graspaff.mln.learn import _present_atoms, _worlds
 
     model = ground_mln(mln, mln.collect_domains(dbs))
     worlds = _worlds(model, dbs)
     problem = pll_problem(model, worlds, model.space.blocks, _present_atoms(mln, model, dbs))
-    zero = np.where(model.hard, np.inf, 0.0)
-    return problem.objective(zero)[0], problem.objective(learnt.weights)[0]
+    start = np.where(model.fixed, model.weights, 0.0)
+    return [problem.objective(np.asarray(w, dtype=float))[0] for w in (start, *weights)]
 
 
-@pytest.mark.parametrize("name", ["alarm", "smokers", "tweety", "vegetarians"])
+#: pracmln 1.2.4's own results with each learn.conf (``tests/mln/pracmln_objectives.py``).
+PRACMLN = json.loads((Path(__file__).parent / "pracmln_objectives.json").read_text())
+#: Where pracmln's objective is not the pseudo-likelihood: pracmln 1.2.4 sums a hard formula's
+#: groundings over a block and drops a state only when all of them break it, so on learning.db
+#: three states breaking the hard formula keep their mass (3 log 2 more at its start).
+OTHER_OBJECTIVE = {"vegetarians"}
+
+
+@pytest.mark.parametrize("name", list(PRACMLN["examples"]))
 def test_learning_with_the_examples_learn_conf(examples: Path, name: str, tmp_path: Path) -> None:
     out = tmp_path / "learnt.mln"
     conf_path = examples / name / "learn.conf"
@@ -102,10 +112,15 @@ def test_learning_with_the_examples_learn_conf(examples: Path, name: str, tmp_pa
     mln = MLN.from_file(conf.mln, grammar=conf.grammar or "PRAC")
     learnt = MLN.from_file(out, grammar=conf.grammar or "PRAC")
     dbs = [db for p in conf.db for db in read_databases(p, mln)]
-    at_zero, at_learnt = _objective(mln, learnt, dbs)
-    # pracmln's objective on these files is recorded nowhere in the project; the learnt weights
-    # must at least improve on pracmln's (and our) starting point, all weights 0.
-    assert at_learnt <= at_zero + 1e-9
+    theirs = PRACMLN["examples"][name]
+    at_start, at_ours, at_theirs = _objective(mln, dbs, learnt.weights, theirs["weights"])
+    # pracmln's learnt weights, on the same objective: ours are at least as good (L-BFGS tolerance)
+    assert at_ours <= at_theirs + 1e-6
+    if name not in OTHER_OBJECTIVE:
+        # pracmln's own objective is the same function (equal at its start) ...
+        assert at_start == pytest.approx(theirs["objective_at_start"], abs=1e-9)
+        # ... and ours ends at most at pracmln's
+        assert at_ours <= theirs["objective"] + 1e-6
 
 
 def test_smokers_learning_reaches_pracmlns_own_bpll_result(examples: Path) -> None:
@@ -119,8 +134,7 @@ def test_smokers_learning_reaches_pracmlns_own_bpll_result(examples: Path) -> No
         examples / "smokers" / "mlns" / "learnt.bpll.smoking-train-smoking.mln", grammar="Standard"
     )
     np.testing.assert_allclose(ours.weights, theirs.weights, atol=1e-3)
-    _, at_ours = _objective(mln, ours, dbs)
-    _, at_theirs = _objective(mln, theirs, dbs)
+    _, at_ours, at_theirs = _objective(mln, dbs, ours.weights, theirs.weights)
     assert at_ours <= at_theirs + 1e-7  # within L-BFGS tolerance of the 6-decimal optimum
 
 

@@ -41,8 +41,8 @@ from .logic import (
     Term,
     Var,
     atoms_of,
-    expand_exists,
     free_variables,
+    substitute,
     to_cnf,
 )
 from .model import MLN, variable_domains
@@ -143,6 +143,10 @@ class AtomSpace:
             for s in self.shapes
         ]
         self.atom_pred = np.repeat(np.arange(len(self.predicates)), sizes)
+        # constants numbered over all domains: domain d's i-th is const_offset[d] + i
+        starts = np.cumsum([0, *(len(v) for v in self.domains.values())])
+        self.const_offset = {d: int(o) for d, o in zip(self.domains, starts[:-1], strict=True)}
+        self.n_consts = int(starts[-1])
 
     # -- names ---------------------------------------------------------------------------------
     def atom_index(self, pred: str, args: Sequence[str]) -> int:
@@ -225,12 +229,22 @@ class AtomSpace:
 
 @dataclass(frozen=True)
 class FormulaGroup:
-    """Ground formulas sharing one CNF skeleton: ``atoms[G, C, L]``, ``signs[C, L]``, ``fid[G]``."""
+    """Ground formulas sharing one CNF skeleton: ``atoms[G, C, L]``, ``signs[C, L]``, ``fid[G]``.
+
+    Skeletons with ``EXIST`` also carry what a world lacking some constants needs (pracmln
+    expands an ``EXIST`` over the constants a world has): ``free[G, V]`` the constants (numbered
+    as in ``AtomSpace.const_offset``) of each ground formula's free variables, and per literal
+    the constants ``EXIST`` expansions put into it, ``bound[C, L, D]`` (outermost first, pad
+    ``n_consts``), with ``bound_truth[C, L, D]`` the literal's truth in a world lacking that
+    constant (see :func:`_expand_exists_tagged`)."""
 
     atoms: IntArray
     signs: BoolArray
     fid: IntArray
     preds: IntArray
+    free: IntArray | None = None
+    bound: IntArray | None = None
+    bound_truth: BoolArray | None = None
 
     @property
     def size(self) -> int:
@@ -284,6 +298,73 @@ def _skeleton(node: Node, consts: list[str]) -> Node:
     return Exists(node.variables, _skeleton(node.body, consts))
 
 
+@dataclass(frozen=True, slots=True)
+class _Bound(Const):
+    """A constant an ``EXIST`` expansion put in place of its variable (of domain ``domain``), at
+    ``EXIST`` nesting ``depth`` (0 outermost); ``missing``: the truth of a literal over it in a
+    world lacking the constant."""
+
+    domain: str = ""
+    depth: int = 0
+    missing: bool = False
+
+
+def _has_exists(node: Node) -> bool:
+    if isinstance(node, Exists):
+        return True
+    if isinstance(node, (Atom, Equal)):
+        return False
+    if isinstance(node, Not):
+        return _has_exists(node.arg)
+    if isinstance(node, (And, Or)):
+        return any(_has_exists(a) for a in node.args)
+    return _has_exists(node.left) or _has_exists(node.right)
+
+
+def _expand_exists_tagged(
+    node: Node,
+    domain_of: Mapping[str, str],
+    space: AtomSpace,
+    positive: bool = True,
+    depth: int = 0,
+) -> Node:
+    """Replace ``EXIST ?x (f)`` by the disjunction of ``f`` over the domain of ``?x``, with the
+    constants as :class:`_Bound`.
+
+    A world lacking constant ``c`` has the disjunction without ``f(c)`` (pracmln grounds each
+    world over its own constants).  Making every literal over ``c`` in the copy ``f(c)`` false
+    (under an even number of negations; true under an odd one, where the disjunction is a
+    conjunction in negation normal form) gives the same truth: that copy then implies (is implied
+    by) every other copy, so it no longer counts."""
+    if isinstance(node, Exists):
+        body = _expand_exists_tagged(node.body, domain_of, space, positive, depth + 1)
+        disjuncts: list[Node] = [body]
+        for var in node.variables:
+            dom = domain_of[var]
+            disjuncts = [
+                substitute(d, {var: _Bound(v, dom, depth, not positive)})
+                for d in disjuncts
+                for v in space.domains[dom]
+            ]
+        if not disjuncts:
+            raise MLNError("EXIST over an empty domain")
+        return disjuncts[0] if len(disjuncts) == 1 else Or(tuple(disjuncts))
+    if isinstance(node, (Atom, Equal)):
+        return node
+    if isinstance(node, Not):
+        return Not(_expand_exists_tagged(node.arg, domain_of, space, not positive, depth))
+    if isinstance(node, (And, Or)):
+        args = tuple(_expand_exists_tagged(a, domain_of, space, positive, depth) for a in node.args)
+        return And(args) if isinstance(node, And) else Or(args)
+    if isinstance(node, Implies):
+        left = _expand_exists_tagged(node.left, domain_of, space, not positive, depth)
+        return Implies(left, _expand_exists_tagged(node.right, domain_of, space, positive, depth))
+    if _has_exists(node):  # an equivalence: each side in both directions, each with its sign
+        both = And((Implies(node.left, node.right), Implies(node.right, node.left)))
+        return _expand_exists_tagged(both, domain_of, space, positive, depth)
+    return node
+
+
 class _Grounder:
     def __init__(self, space: AtomSpace, predicates: Mapping[str, Predicate]) -> None:
         self.space = space
@@ -299,7 +380,7 @@ class _Grounder:
     def group(self, skeleton: Node, fids: list[int], consts: list[list[str]]) -> FormulaGroup:
         space = self.space
         var_dom = variable_domains(skeleton, self.predicates)
-        body = expand_exists(skeleton, lambda v, _b: space.domains[var_dom[v]])
+        body = _expand_exists_tagged(skeleton, var_dom, space)
         free = free_variables(body)
         for v in free:
             if v not in var_dom:
@@ -339,9 +420,14 @@ class _Grounder:
         atoms = np.full((n_f, n_g, n_c, n_l), space.FALSE, dtype=np.int64)
         signs = np.ones((n_c, n_l), dtype=bool)
         preds = np.full((n_c, n_l), -1, dtype=np.int64)
+        tags: dict[tuple[int, int], list[_Bound]] = {}
         for c, clause in enumerate(clauses):
             for j, (positive, lit) in enumerate(clause):
                 signs[c, j] = positive
+                args = lit.args if isinstance(lit, Atom) else (lit.left, lit.right)
+                tagged = sorted({t for t in args if isinstance(t, _Bound)}, key=lambda t: t.depth)
+                if tagged:
+                    tags[c, j] = tagged
                 if isinstance(lit, Equal):
                     same = gid_of(lit.left) == gid_of(lit.right)
                     atoms[:, :, c, j] = np.where(same, space.TRUE, space.FALSE)
@@ -361,7 +447,22 @@ class _Grounder:
                     idx = idx + part * int(s)
                 atoms[:, :, c, j] = idx
         fid = np.repeat(np.asarray(fids, dtype=np.int64), n_g)
-        return FormulaGroup(atoms.reshape(n_f * n_g, n_c, n_l), signs, fid, preds)
+        flat = atoms.reshape(n_f * n_g, n_c, n_l)
+        if not tags:
+            return FormulaGroup(flat, signs, fid, preds)
+        depth = max(len(b) for b in tags.values())
+        bound = np.full((n_c, n_l, depth), space.n_consts, dtype=np.int64)
+        bound_truth = np.zeros((n_c, n_l, depth), dtype=bool)
+        for (c, j), consts_of in tags.items():
+            for k, t in enumerate(consts_of):
+                bound[c, j, k] = space.const_offset[t.domain] + space.const_index[t.domain][t.name]
+                bound_truth[c, j, k] = t.missing
+        free_cols = np.zeros((n_g, len(free)), dtype=np.int64)
+        for i, v in enumerate(free):
+            free_cols[:, i] = space.const_offset[var_dom[v]] + grid[i]
+        return FormulaGroup(
+            flat, signs, fid, preds, np.tile(free_cols, (n_f, 1)), bound, bound_truth
+        )
 
 
 class GroundModel:

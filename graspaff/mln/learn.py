@@ -27,7 +27,7 @@ from scipy.special import logsumexp
 
 from .database import Database
 from .errors import MLNError, MLNEvidenceError
-from .ground import BlockTable, GroundModel, extend, ground_mln
+from .ground import BlockTable, FormulaGroup, GroundModel, extend, ground_mln
 from .logic import Formula, Var, atoms_of
 from .model import MLN, variable_domains
 
@@ -82,13 +82,13 @@ def _worlds(model: GroundModel, databases: Sequence[Database]) -> NDArray[np.boo
     return np.nan_to_num(ev, nan=0.0) > 0.5
 
 
-def _present_atoms(
+def _present_constants(
     mln: MLN, model: GroundModel, databases: Sequence[Database]
 ) -> NDArray[np.bool_] | None:
-    """Which ground atoms exist in each training world ``[W, n_atoms]``, as pracmln grounds
-    each world over its own domains: the MLN's declared and formula constants, every value of a
-    template variable's domain, and the constants the world's database declares or mentions.
-    ``None`` when every atom exists in every world."""
+    """Which constants (numbered as in ``AtomSpace.const_offset``) exist in each training world
+    ``[W, n_consts]``, as pracmln grounds each world over its own domains: the MLN's declared and
+    formula constants, every value of a template variable's domain, and the constants the world's
+    database declares or mentions.  ``None`` when every constant exists in every world."""
     space = model.space
     known = mln.collect_domains()
     full: set[str] = set()
@@ -100,30 +100,86 @@ def _present_atoms(
             for t in a.args
             if isinstance(t, Var) and t.plus
         )
-    masks = []
-    for db in databases:
+    out = np.ones((len(databases), space.n_consts), dtype=bool)
+    for w, db in enumerate(databases):
         consts = {d: set(v) for d, v in known.items()}
         for d, values in db.domains.items():
             consts.setdefault(d, set()).update(values)
         for pred, args in db.evidence:
             for c, d in zip(args, mln.predicates[pred].domains, strict=True):
                 consts.setdefault(d, set()).add(c)
-        masks.append(
-            {
-                d: np.array([d in full or v in consts.get(d, ()) for v in values], dtype=bool)
-                for d, values in space.domains.items()
-            }
-        )
+        for d, domain in space.domains.items():
+            if d not in full:
+                here = consts.get(d, set())
+                start = space.const_offset[d]
+                out[w, start : start + len(domain)] = [v in here for v in domain]
+    return None if out.all() else out
+
+
+def _present_atoms(
+    mln: MLN, model: GroundModel, databases: Sequence[Database]
+) -> NDArray[np.bool_] | None:
+    """Which ground atoms exist in each training world ``[W, n_atoms]``: those whose constants
+    all exist there (:func:`_present_constants`).  ``None`` when every atom exists in every
+    world."""
+    consts = _present_constants(mln, model, databases)
+    if consts is None:
+        return None
+    space = model.space
     out = np.ones((len(databases), space.n_atoms), dtype=bool)
     for p, decl in enumerate(space.predicates):
         grid = np.indices(space.shapes[p]).reshape(len(decl.domains), -1)
         lo, hi = int(space.offsets[p]), int(space.offsets[p + 1])
-        for w, mask in enumerate(masks):
-            ok = np.ones(hi - lo, dtype=bool)
-            for k, d in enumerate(decl.domains):
-                ok &= mask[d][grid[k]]
-            out[w, lo:hi] = ok
+        for k, d in enumerate(decl.domains):
+            out[:, lo:hi] &= consts[:, space.const_offset[d] + grid[k]]
     return None if out.all() else out
+
+
+def _extend_constants(constants: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """Constant presence with the pad column ``n_consts`` counted as present."""
+    return np.concatenate([constants, np.ones((len(constants), 1), dtype=bool)], axis=1)
+
+
+def _literal_truth(
+    g: FormulaGroup, ext: NDArray[np.bool_], consts: NDArray[np.bool_] | None
+) -> NDArray[np.bool_]:
+    """Truth ``[W, G, C, L]`` of every literal of ``g`` in worlds ``ext``; with the worlds'
+    constants (``consts``, extended), a literal an ``EXIST`` expansion made over a constant the
+    world lacks takes its ``bound_truth`` (that copy of the ``EXIST`` body no longer counts)."""
+    lit = np.asarray(ext[:, g.atoms] == g.signs, dtype=bool)
+    forced = _forced_literals(g, consts)
+    if forced is None:
+        return lit
+    mask, value = forced
+    return np.asarray(np.where(mask[:, None], value[:, None], lit), dtype=bool)
+
+
+def _forced_literals(
+    g: FormulaGroup, consts: NDArray[np.bool_] | None
+) -> tuple[NDArray[np.bool_], NDArray[np.bool_]] | None:
+    """Which literals ``[W, C, L]`` of ``g`` are over an ``EXIST`` constant the world lacks,
+    and their truth there (set by the outermost such ``EXIST``); ``None`` if none can be."""
+    if g.bound is None or g.bound_truth is None or consts is None:
+        return None
+    missing = ~consts[:, g.bound]
+    first = missing.argmax(-1)[..., None]
+    value = np.take_along_axis(np.broadcast_to(g.bound_truth, missing.shape), first, -1)[..., 0]
+    return np.asarray(missing.any(-1), dtype=bool), np.asarray(value, dtype=bool)
+
+
+def _grounded(
+    g: FormulaGroup,
+    rows: NDArray[np.int64],
+    worlds: NDArray[np.int64],
+    present: NDArray[np.bool_],
+    consts: NDArray[np.bool_] | None,
+) -> NDArray[np.bool_]:
+    """Whether ground formulas ``rows`` of ``g`` exist in ``worlds`` (pairwise; ``present``
+    and ``consts`` extended): all their free variables' constants exist there, which for a
+    formula without ``EXIST`` is all its atoms."""
+    if g.free is not None and consts is not None:
+        return np.asarray(consts[worlds[:, None], g.free[rows]].all(-1), dtype=bool)
+    return np.asarray(present[worlds[:, None, None], g.atoms[rows]].all(axis=(1, 2)), dtype=bool)
 
 
 def _extend_present(present: NDArray[np.bool_]) -> NDArray[np.bool_]:
@@ -141,24 +197,30 @@ def _check_hard(
     worlds: NDArray[np.bool_],
     present: NDArray[np.bool_],
     labels: Sequence[str],
+    constants: NDArray[np.bool_] | None = None,
 ) -> None:
     """Refuse training worlds that violate a hard formula: (B)PLL would learn from a world the
-    model gives probability 0.  Ground formulas over atoms a world lacks are not checked."""
+    model gives probability 0.  Ground formulas a world lacks (see :func:`_grounded`) are not
+    checked."""
     if not model.hard.any():
         return
     n = worlds.shape[1]
-    keys, first = np.unique(np.concatenate([worlds, present], axis=1), axis=0, return_index=True)
+    parts = [worlds, present] if constants is None else [worlds, present, constants]
+    keys, first = np.unique(np.concatenate(parts, axis=1), axis=0, return_index=True)
     first_bad: tuple[int, int] | None = None  # (place in the input, formula)
     for start in range(0, len(keys), _CHUNK):
         chunk = keys[start : start + _CHUNK]
-        ext, pres = extend(chunk[:, :n]), _extend_present(chunk[:, n:])
+        ext, pres = extend(chunk[:, :n]), _extend_present(chunk[:, n : 2 * n])
+        consts = None if constants is None else _extend_constants(chunk[:, 2 * n :])
         for g in model.groups:
             rows = np.flatnonzero(model.hard[g.fid])
             if len(rows) == 0:
                 continue
-            atoms = g.atoms[rows]
-            truth = (ext[:, atoms] == g.signs).any(-1).all(-1)
-            exists = pres[:, atoms].all(axis=(-1, -2))
+            truth = _literal_truth(g, ext, consts)[:, rows].any(-1).all(-1)
+            pairs = np.arange(len(chunk))
+            exists = np.stack(
+                [_grounded(g, rows, np.full(len(rows), w), pres, consts) for w in pairs]
+            )
             broken = exists & ~truth
             bad = np.flatnonzero(broken.any(axis=1))
             if len(bad) == 0:
@@ -221,23 +283,28 @@ def pll_problem(
     blocks: BlockTable,
     present: NDArray[np.bool_] | None = None,
     labels: Sequence[str] | None = None,
+    constants: NDArray[np.bool_] | None = None,
 ) -> PLLProblem:
     """Precompute the sparse count differences of ``model`` in ``worlds`` for ``blocks``.
 
     ``present[w, a]``: whether atom ``a`` exists in world ``w`` (default: all); ground formulas
     over a missing atom and blocks without any existing atom take no part in that world's
-    pseudo-likelihood, as in pracmln's per-world grounding.  ``labels`` name the worlds in
-    messages."""
+    pseudo-likelihood, as in pracmln's per-world grounding.  With ``constants[w, c]`` (which
+    constants exist, see :func:`_present_constants`) an ``EXIST`` is taken over the constants the
+    world has, and only ground formulas with a missing free-variable constant drop out.
+    ``labels`` name the worlds in messages."""
     n = worlds.shape[1]
     partial = present is not None and not present.all()
     if present is None:
         present = np.ones_like(worlds)
     if labels is None:
         labels = [f"training world {i + 1}" for i in range(len(worlds))]
+    parts = [worlds, present] if constants is None else [worlds, present, constants]
     keys, first, mult = np.unique(
-        np.concatenate([worlds, present], axis=1), axis=0, return_index=True, return_counts=True
+        np.concatenate(parts, axis=1), axis=0, return_index=True, return_counts=True
     )
-    uniq, pres = keys[:, :n], keys[:, n:]
+    uniq, pres = keys[:, :n], keys[:, n : 2 * n]
+    consts_all = None if constants is None else _extend_constants(keys[:, 2 * n :])
     obs, state_exists, block_exists = _observed_states(
         model, blocks, uniq, pres, [labels[i] for i in first], first
     )
@@ -253,7 +320,8 @@ def pll_problem(
         atom_blocks = of_atom[g.atoms.reshape(g.size, -1)]
         for start in range(0, len(uniq), _CHUNK):
             ext = ext_all[start : start + _CHUNK]
-            sat = (ext[:, g.atoms] == g.signs).any(-1)
+            consts = None if consts_all is None else consts_all[start : start + _CHUNK]
+            sat = np.asarray(_literal_truth(g, ext, consts).any(-1), dtype=bool)
             unsat = (~sat).sum(-1)
             wa, ga = np.nonzero(unsat == 0)
             trip_a = np.stack(
@@ -278,8 +346,7 @@ def pll_problem(
             trip = np.concatenate([trip_a, trip_b])
             trip = np.unique(trip[trip[:, 2] >= 0], axis=0)
             if partial and len(trip):
-                exists = pres_ext[trip[:, 0, None, None] + start, g.atoms[trip[:, 1]]]
-                trip = trip[exists.all(axis=(1, 2))]
+                trip = trip[_grounded(g, trip[:, 1], trip[:, 0] + start, pres_ext, consts_all)]
             if len(trip) == 0:
                 continue
             w, gi, b = trip[:, 0], trip[:, 1], trip[:, 2]
@@ -290,7 +357,11 @@ def pll_problem(
                 b[:, None, None, None], np.arange(k)[None, :, None, None], pos[lits][:, None]
             ]
             values = np.where(inside[:, None], state_vals, current[:, None])
-            truth = (values == g.signs).any(-1).all(-1)
+            lit = values == g.signs
+            forced = _forced_literals(g, consts)
+            if forced is not None:
+                lit = np.where(forced[0][w][:, None], forced[1][w][:, None], lit)
+            truth = lit.any(-1).all(-1)
             wg = w + start
             base = truth[np.arange(len(trip)), obs[wg, b]]
             delta = truth.astype(np.int8) - base[:, None].astype(np.int8)
@@ -356,10 +427,13 @@ def learn(
     model = ground_mln(mln, domains, max_groundings)
     worlds = _worlds(model, databases)
     present = _present_atoms(mln, model, databases)
+    constants = None if present is None else _present_constants(mln, model, databases)
     labels = _labels(databases)
-    _check_hard(model, worlds, np.ones_like(worlds) if present is None else present, labels)
+    _check_hard(
+        model, worlds, np.ones_like(worlds) if present is None else present, labels, constants
+    )
     blocks = model.space.blocks if method == "bpll" else model.space.binary_blocks
-    problem = pll_problem(model, worlds, blocks, present, labels)
+    problem = pll_problem(model, worlds, blocks, present, labels, constants)
     free = np.flatnonzero(~model.fixed)
     start = np.where(model.hard, 0.0, model.weights)
     if initial is None:

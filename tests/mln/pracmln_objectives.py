@@ -12,11 +12,14 @@ query GUI imports ``StringVar`` from ``tkinter.filedialog``)::
         > /tmp/pracvenv/lib/python3.11/site-packages/sitecustomize.py
     /tmp/pracvenv/bin/pip install --no-build-isolation pracmln==1.2.4
     /tmp/pracvenv/bin/python tests/mln/pracmln_objectives.py [EXAMPLES_DIR]
+    /tmp/pracvenv/bin/python tests/mln/pracmln_objectives.py --at MLN DB SEED   # one value
+
 
 The objective is pracmln's ``learner.f``: the log pseudo-likelihood of the training databases
 (plus the Gaussian log prior where ``use_prior`` is on), at the weights pracmln learns and at its
 start (``#fixweight`` and hard formulas at their weights, the others 0).  Recorded negated, as the
-project reports it (a loss: lower is better).
+project reports it (a loss: lower is better).  ``--at`` prints pracmln's objective on the
+PRACGrammar files MLN and DB at the weights ``numpy.random.default_rng(SEED).normal(size=F)``.
 """
 
 from __future__ import annotations
@@ -68,7 +71,23 @@ def objective(folder: Path) -> dict[str, object]:
     }
 
 
+def objective_at(mln_path: str, db_path: str, seed: int) -> float:
+    import numpy as np
+
+    mln = MLN(grammar="PRACGrammar", logic="FirstOrderLogic", mlnfile=mln_path)
+    dbs = Database.load(mln, db_path)
+    newmln = mln.materialize(*dbs)
+    learner = MultipleDatabaseLearner(newmln, dbs, BPLL, verbose=False, multicore=False)
+    for one in learner.learners:
+        one._prepare()
+    weights = np.random.default_rng(seed).normal(size=len(newmln.formulas))
+    return -float(learner._f(list(weights)))
+
+
 def main() -> None:
+    if sys.argv[1:2] == ["--at"]:
+        print(repr(objective_at(sys.argv[2], sys.argv[3], int(sys.argv[4]))))
+        return
     examples = Path(sys.argv[1]) if len(sys.argv) > 1 else EXAMPLES
     out = {
         "pracmln": "1.2.4",

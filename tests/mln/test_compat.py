@@ -21,7 +21,7 @@ from graspaff.mln import (
 from graspaff.mln.cli import main
 from graspaff.mln.conf import read_conf
 from graspaff.mln.ground import ground_mln
-from graspaff.mln.learn import _present_atoms, _worlds, pll_problem
+from graspaff.mln.learn import _present_atoms, _present_constants, _worlds, pll_problem
 from graspaff.mln.logic import Atom, Const, Not
 from graspaff.mln.syntax import parse_formula, parse_weight
 
@@ -130,6 +130,62 @@ def test_each_world_is_scored_over_its_own_constants_as_pracmln_grounds_it() -> 
         assert value == pytest.approx(sum(v for v, _ in parts), rel=1e-12)
         np.testing.assert_allclose(grad, sum(g for _, g in parts), rtol=1e-12)
     assert learn(mln, dbs).weights.shape == (2,)
+
+
+EXIST_MLN = (
+    "has(ent, col!)\nbig(ent)\nfriends(ent, ent)\n"
+    "0.5 big(?e) => has(?e, Red)\n"
+    "0.7 EXIST ?y (friends(?x,?y) ^ big(?y))\n"
+    "-0.4 !(EXIST ?y (friends(?x,?y) ^ has(?y,Blue)))\n"
+    "0.3 big(?x) <=> EXIST ?y,?c (friends(?y,?x) ^ has(?y,?c))\n"
+    "0.2 EXIST ?y (friends(?x,?y) ^ !(EXIST ?z (friends(?y,?z) ^ big(?z))))\n"
+)
+#: Each world has its own entities (A in every one; B, C, D in some), and friends across them.
+EXIST_DB = (
+    "has(A,Red)\nbig(A)\nhas(B,Blue)\nfriends(A,B)\nfriends(B,A)\n---\n"
+    "has(A,Blue)\nhas(C,Red)\nbig(C)\nfriends(C,A)\n---\n"
+    "has(A,Red)\nhas(D,Red)\nhas(C,Blue)\nfriends(A,D)\nfriends(D,C)\nbig(D)\n"
+)
+#: pracmln 1.2.4's BPLL objective on EXIST_MLN and EXIST_DB (written to files) at the weights
+#: ``default_rng(1).normal(size=5)``: ``tests/mln/pracmln_objectives.py --at e.mln e.db 1``.
+PRACMLN_EXIST_OBJECTIVE = 22.991581132483475
+
+
+def test_an_existential_is_taken_over_the_constants_each_world_has() -> None:
+    """pracmln grounds each database over its own constants, so ``EXIST ?y`` ranges over the
+    entities of that world (at any depth and sign); the ground formulas stay, where their free
+    variables' entities exist."""
+    mln = MLN.from_text(EXIST_MLN)
+    dbs = read_databases(EXIST_DB, mln)
+    model = ground_mln(mln, mln.collect_domains(dbs))
+    present = _present_atoms(mln, model, dbs)
+    constants = _present_constants(mln, model, dbs)
+    assert present is not None and constants is not None
+    together = pll_problem(
+        model, _worlds(model, dbs), model.space.blocks, present, constants=constants
+    )
+    alone = []
+    for db in dbs:
+        own = ground_mln(mln, mln.collect_domains([db]))
+        alone.append(pll_problem(own, _worlds(own, [db]), own.space.blocks))
+    rng = np.random.default_rng(1)
+    thetas = rng.normal(size=(5, len(model.formulas)))
+    assert together.objective(thetas[0])[0] == pytest.approx(PRACMLN_EXIST_OBJECTIVE, rel=1e-12)
+    for theta in thetas:
+        value, grad = together.objective(theta)
+        parts = [p.objective(theta) for p in alone]
+        assert value == pytest.approx(sum(v for v, _ in parts), rel=1e-12)
+        np.testing.assert_allclose(grad, sum(g for _, g in parts), rtol=1e-12, atol=1e-12)
+    learnt = learn(mln, dbs)
+    assert np.isfinite(learnt.weights).all()
+
+
+def test_a_hard_existential_is_checked_over_each_worlds_own_constants() -> None:
+    mln = MLN.from_text("q(ent)\np(ent)\nEXIST ?y (q(?y)).\n0.5 p(?x)\n")
+    assert learn(mln, read_databases("q(A)\np(A)\n---\np(B)\nq(B)\n", mln)).weights[1] > 0
+    dbs = read_databases("q(A)\np(A)\n---\np(B)\nq(B)\n---\np(C)\n", mln)
+    with pytest.raises(MLNError, match=r"world 3: hard formula 'EXIST \?y \(q\(\?y\)\)'"):
+        learn(mln, dbs)
 
 
 def test_a_world_with_an_empty_functional_block_is_named(tmp_path: Path) -> None:

@@ -18,7 +18,7 @@ import pytest
 from graspaff.mln import MLN, Database, compile_mln, infer, read_databases
 from graspaff.mln.cli import main
 from graspaff.mln.infer.driver import MLNMixingWarning, split_rhat
-from graspaff.mln.infer.kernels import MCSATKernel
+from graspaff.mln.infer.kernels import GibbsKernel, MCSATKernel
 
 from .test_inference import QUERIES, evidence, random_mln
 
@@ -203,3 +203,27 @@ def test_slice_tables_draw_as_the_direct_slice_sweep(seed: int) -> None:
         np.testing.assert_array_equal(looked_up, direct)
         after = kernel.pattern_truth(looked_up)
         assert not ((need_true & ~after) | (need_false & after)).any()
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_gibbs_state_tables_equal_the_direct_conditionals(seed: int) -> None:
+    """On a small network Gibbs looks each colour's conditionals up by the whole local world; the
+    tables read from the blanket tables equal those computed from the formulas directly, and a
+    step by them keeps the hard formulas."""
+    model = compile_mln(random_mln(np.random.default_rng(seed)), databases=[evidence()])
+    qs = model.queries(QUERIES)
+    _, groups = model._groups(model._check(evidence())[:1], qs, False)
+    kernel = GibbsKernel(groups[0][1])
+    assert kernel.state_tables is not None and kernel.tables is not None
+    assert any(t is not None for t in kernel.tables)
+    sweeper = kernel.sweeper
+    direct = sweeper.state_tables(kernel.soft, kernel.hard, [None] * len(sweeper.colours))
+    assert direct is not None
+    for looked_up, computed in zip(kernel.state_tables, direct, strict=True):
+        np.testing.assert_allclose(looked_up.cdf, computed.cdf, atol=1e-12)
+        np.testing.assert_allclose(looked_up.cond, computed.cond, atol=1e-12)
+    rng = np.random.default_rng(seed)
+    world, values, probs = kernel.steps(kernel.init(rng, 64), rng, 5, np.arange(kernel.h))
+    assert kernel.pattern_truth(world)[:, kernel.hard].all()
+    assert values.shape == probs.shape == (5, 64, kernel.h)
+    assert ((probs >= 0) & (probs <= 1)).all()

@@ -39,12 +39,16 @@ class MLNMixingWarning(UserWarning):
     """The sampler's chains disagree (split R-hat above :data:`RHAT_LIMIT`)."""
 
 
+BATCH_LIMIT = 2**22
+"""Most values (steps × chains × watched atoms) a kernel returns at once."""
+
+
 class Kernel(Protocol):
     def init(self, rng: np.random.Generator, chains: int) -> NDArray[np.bool_]: ...
 
-    def step(
-        self, state: NDArray[np.bool_], rng: np.random.Generator
-    ) -> tuple[NDArray[np.bool_], NDArray[np.float64]]: ...
+    def steps(
+        self, state: NDArray[np.bool_], rng: np.random.Generator, n: int, watch: NDArray[np.int64]
+    ) -> tuple[NDArray[np.bool_], NDArray[np.bool_], NDArray[np.float64]]: ...
 
 
 @dataclass(frozen=True)
@@ -103,32 +107,36 @@ def run_chains(
     if samples < 1 or chains < 1 or burn_in < 0:
         raise MLNError("samples and chains must be positive, burn_in non-negative")
     state = kernel.init(rng, chains)
-    for _ in range(burn_in):
-        state, _ = kernel.step(state, rng)
     hidden = state.shape[1] - 3
+    watch, flat_inverse = np.unique(indicator_atoms, return_inverse=True)
+    inverse: NDArray[np.int64] = flat_inverse.reshape(indicator_atoms.shape)
+    batch = int(max(1, min(64, BATCH_LIMIT // (chains * max(len(watch), 1)))))
+    none = np.zeros(0, dtype=np.int64)
+    for start in range(0, burn_in, batch):
+        state, _, _ = kernel.steps(state, rng, min(batch, burn_in - start), none)
     # literals off the hidden atoms are padding (TRUE, true) here
     is_hidden = indicator_atoms < hidden
     single = is_hidden.sum(-1) == 1
     column = is_hidden.argmax(-1)
     rows = np.arange(len(indicator_atoms))
-    rb_atoms = np.where(single, indicator_atoms[rows, column], 0)
+    rb_watch = inverse[rows, column]
     rb_signs = indicator_signs[rows, column]
     half = samples // 2
     n_q = indicator_atoms.shape[0]
     halves = np.zeros((2, chains, n_q))
-    middle = np.zeros((chains, n_q))  # the middle state of an odd number of samples
+    middle = np.zeros((chains, n_q))  # the middle states of an odd number of samples
     p_true = np.zeros((chains, n_q))
-    for i in range(samples):
-        state, atom_probs = kernel.step(state, rng)
-        hit = (state[:, indicator_atoms] == indicator_signs).all(-1)
-        if hidden:
-            p_true += atom_probs[:, rb_atoms]
-        if i < half:
-            halves[0] += hit
-        elif i >= samples - half:
-            halves[1] += hit
-        else:
-            middle += hit
+    for start in range(0, samples, batch):
+        n = min(batch, samples - start)
+        state, values, probs = kernel.steps(state, rng, n, watch)
+        hit = values[:, :, inverse[:, 0]] == indicator_signs[:, 0]  # [n, chains, Q]
+        for j in range(1, inverse.shape[1]):
+            hit &= values[:, :, inverse[:, j]] == indicator_signs[:, j]
+        p_true += probs[:, :, rb_watch].sum(0)
+        step = start + np.arange(n)
+        halves[0] += hit[step < half].sum(0)
+        halves[1] += hit[step >= samples - half].sum(0)
+        middle += hit[(step >= half) & (step < samples - half)].sum(0)
     hits = (halves[0] + halves[1] + middle).sum(0)
     if hidden:
         p_sum = p_true.sum(0)

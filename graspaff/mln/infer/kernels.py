@@ -43,6 +43,11 @@ TABLE_LIMIT = 2**20
 """... while a colour's tables have at most this many entries."""
 INIT_SWEEPS = 200
 """Most annealed sweeps spent finding initial worlds that satisfy the hard formulas."""
+STATE_BITS = 16
+"""Networks of at most this many hidden atoms run Gibbs on each chain's local world as one integer
+(bit ``i``: hidden atom ``i``), with each colour's conditionals looked up by that integer ..."""
+STATE_LIMIT = 2**21
+"""... while those tables have at most this many entries in all."""
 
 
 @dataclass(frozen=True)
@@ -133,6 +138,30 @@ class _Table:
     powers: IntArray  # [B] 2**j
     cdf: FloatArray  # [M, 2**B, K] cumulative conditional of the block's states
     cond: FloatArray  # [M, 2**B, A] conditional probability of each of the block's atoms
+
+
+@dataclass(frozen=True)
+class _StateTable:
+    """A colour's Gibbs conditionals indexed by the code of the whole local world (bit ``i``:
+    hidden atom ``i``)."""
+
+    cdf: FloatArray  # [2**h, M * (K - 1)] cumulative conditional of block m's states 0..K-2
+    cond: FloatArray  # [2**h * M * A] conditional probability of each block atom, row-major
+    steps: IntArray  # [M * (K - 1)] code of block m's state k + 1 minus that of state k
+    first: int  # the code of every block in its state 0
+    keep: int  # the bits of the atoms outside the colour's blocks
+    blocks: int  # M
+    states: int  # K
+    columns: dict[int, int]  # local atom -> its column in a row of ``cond``
+
+
+def _draw_codes(table: _StateTable, code: IntArray, u: FloatArray) -> IntArray:
+    """One draw of the colour's blocks for local worlds ``code``: ``u[chains, M * (K - 1)]``
+    holds each block's uniform number K - 1 times.  Block m lands in the first state whose
+    cumulative probability passes its ``u``, i.e. past every state whose does not; those are
+    counted, as code steps, by one product."""
+    below = np.take(table.cdf, code, axis=0) <= u
+    return (code & table.keep) + table.first + below @ table.steps
 
 
 @dataclass(frozen=True)
@@ -299,6 +328,60 @@ class _Sweeper:
                 cond[m] = prob @ col.state_values[m]
             powers = np.left_shift(1, np.arange(blanket.shape[1]))
             out.append(_Table(blanket, powers, cdf, cond))
+        return out
+
+    def state_tables(
+        self, weights: FloatArray, hard: BoolArray, tables: list[_Table | None]
+    ) -> list[_StateTable] | None:
+        """Per colour, the blocks' conditionals for every local world (when the network has at
+        most :data:`STATE_BITS` hidden atoms and the tables :data:`STATE_LIMIT` entries), so
+        that a sweep is a lookup and a draw per colour on one integer per chain.  They are read
+        from the colour's blanket table (:meth:`tables`, the same weights) where it has one."""
+        h = self.h
+        size = sum(col.states.shape[0] * col.states.shape[1] for col in self.colours)
+        if h > STATE_BITS or 2**h * size > STATE_LIMIT:
+            return None
+        codes = np.arange(2**h)
+        world = np.zeros((2**h, h + 3), dtype=bool)
+        world[:, :h] = (codes[:, None] >> np.arange(h)) & 1 == 1
+        world[:, h + 1] = True
+        bit = np.append(np.left_shift(1, np.arange(h)), [0, 0, 0])  # FALSE, TRUE, scratch: none
+        out = []
+        for col, blanket_table in zip(self.colours, tables, strict=True):
+            k = col.states.shape[1]
+            if blanket_table is not None:
+                rows = np.arange(len(col.atoms))[None]
+                idx = world[:, blanket_table.blanket] @ blanket_table.powers  # [2**h, M]
+                cum = blanket_table.cdf[rows, idx]
+                cond = blanket_table.cond[rows, idx]
+            else:
+                energy = self.energy(col, world, weights, hard, None, math.inf)  # [2**h, M, K]
+                top = energy.max(-1, keepdims=True)
+                prob = np.exp(energy - np.where(np.isneginf(top), 0.0, top))
+                total = prob.sum(-1, keepdims=True)
+                # worlds breaking a hard formula: never met by a chain
+                prob = np.where(total > 0, prob / np.where(total > 0, total, 1.0), 1.0 / k)
+                cum = np.cumsum(prob, axis=-1)
+                cond = np.einsum("smk,mka->sma", prob, col.state_values)
+            n_valid = (~col.invalid).sum(-1)
+            last = np.arange(k)[None, :] >= n_valid[:, None] - 1  # never passed: the last state
+            cdf = np.where(last[None], 2.0, cum)[..., :-1]
+            block_codes = (col.states * bit[col.atoms][:, None, :]).sum(-1)  # [M, K]
+            keep = (2**h - 1) & ~int(bit[col.atoms].sum())
+            m = col.atoms.shape[0]
+            columns = {int(x): j for j, x in enumerate(col.atoms.ravel()) if x < h}
+            out.append(
+                _StateTable(
+                    np.ascontiguousarray(cdf.reshape(2**h, -1)),
+                    np.ascontiguousarray(cond).ravel(),
+                    np.diff(block_codes, axis=-1).ravel(),
+                    int(block_codes[:, 0].sum()),
+                    keep,
+                    m,
+                    k,
+                    columns,
+                )
+            )
         return out
 
     def blankets(self, col: _Colour) -> list[list[int]]:
@@ -472,6 +555,24 @@ class _BlockKernel:
         self.blocks = sampling_blocks(net, world)
         self.sweeper = _Sweeper(net, self.used, self.blocks.table)
 
+    def steps(
+        self, state: BoolArray, rng: np.random.Generator, n: int, watch: IntArray
+    ) -> tuple[BoolArray, BoolArray, FloatArray]:
+        """``n`` steps from ``state``; also the values ``[n, chains, len(watch)]`` of the local
+        atoms ``watch`` after each step and their ``atom_probs`` (``0`` off the hidden atoms)."""
+        chains = state.shape[0]
+        values = np.zeros((n, chains, len(watch)), dtype=bool)
+        probs = np.zeros((n, chains, len(watch)))
+        hidden = watch < self.h
+        for t in range(n):
+            state, atom_probs = self.step(state, rng)
+            values[t] = state[:, watch]
+            probs[t][:, hidden] = atom_probs[:, watch[hidden]]
+        return state, values, probs
+
+    def step(self, state: BoolArray, rng: np.random.Generator) -> tuple[BoolArray, FloatArray]:
+        raise NotImplementedError
+
     def random_worlds(self, rng: np.random.Generator, chains: int) -> BoolArray:
         table = self.blocks.table
         world = np.zeros((chains, self.h + 3), dtype=bool)
@@ -516,9 +617,50 @@ class GibbsKernel(_BlockKernel):
         super().__init__(net, world)
         self.soft = np.where(self.hard, 0.0, self.weights)
         self.tables = self.sweeper.tables(self.soft, self.hard)
+        self.state_tables = self.sweeper.state_tables(self.soft, self.hard, self.tables)
 
     def step(self, state: BoolArray, rng: np.random.Generator) -> tuple[BoolArray, FloatArray]:
+        if self.state_tables is not None:
+            watch = np.arange(self.h)
+            state, _, probs = self.steps(state, rng, 1, watch)
+            return state, probs[0]
         return self.sweeper.sweep(state.copy(), rng, self.soft, self.hard, None, tables=self.tables)
+
+    def steps(
+        self, state: BoolArray, rng: np.random.Generator, n: int, watch: IntArray
+    ) -> tuple[BoolArray, BoolArray, FloatArray]:
+        tables = self.state_tables
+        if tables is None:
+            return super().steps(state, rng, n, watch)
+        h, chains, n_c = self.h, state.shape[0], len(tables)
+        bit = np.left_shift(1, np.arange(h + 3))
+        code = state[:, :h].astype(np.int64) @ bit[:h]
+        draws = [rng.random((n, chains, t.blocks)) for t in tables]
+        draws = [
+            d if t.states == 2 else np.repeat(d, t.states - 1, -1)
+            for d, t in zip(draws, tables, strict=True)
+        ]
+        trace = np.empty((n * n_c + 1, chains), dtype=np.int64)  # the code before each update
+        for t in range(n):
+            for c, table in enumerate(tables):
+                trace[t * n_c + c] = code
+                code = _draw_codes(table, code, draws[c][t])
+        trace[n * n_c] = code
+        out = np.zeros((chains, h + 3), dtype=bool)
+        out[:, :h] = (code[:, None] & bit[:h]) != 0
+        out[:, h + 1] = True
+        # the TRUE column as a bit that is always set
+        after = trace[n_c::n_c] | bit[h + 1]
+        values = (after[..., None] & bit[watch]) != 0
+        probs = np.zeros((n, chains, len(watch)))
+        for c, table in enumerate(tables):
+            mine = [j for j, a in enumerate(watch) if int(a) in table.columns]
+            if mine:
+                cols = np.array([table.columns[int(watch[j])] for j in mine])
+                width = table.blocks * (len(table.cond) // (2**h * table.blocks))
+                index = trace[c : n * n_c : n_c][..., None] * width + cols
+                probs[..., mine] = np.take(table.cond, index)
+        return out, values, probs
 
 
 class MCSATKernel(_BlockKernel):

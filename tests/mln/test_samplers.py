@@ -18,7 +18,7 @@ import pytest
 from graspaff.mln import MLN, Database, compile_mln, infer, read_databases
 from graspaff.mln.cli import main
 from graspaff.mln.infer.driver import MLNMixingWarning, split_rhat
-from graspaff.mln.infer.kernels import GibbsKernel, MCSATKernel
+from graspaff.mln.infer.kernels import GibbsKernel, MCSATKernel, _slice_codes
 
 from .test_inference import QUERIES, evidence, random_mln
 
@@ -227,3 +227,39 @@ def test_gibbs_state_tables_equal_the_direct_conditionals(seed: int) -> None:
     assert kernel.pattern_truth(world)[:, kernel.hard].all()
     assert values.shape == probs.shape == (5, 64, kernel.h)
     assert ((probs >= 0) & (probs <= 1)).all()
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_mcsat_slice_moves_on_codes_draw_as_the_direct_slice_sweep(seed: int) -> None:
+    model = compile_mln(random_mln(np.random.default_rng(seed)), databases=[evidence()])
+    qs = model.queries(QUERIES)
+    _, groups = model._groups(model._check(evidence())[:1], qs, False)
+    kernel = MCSATKernel(groups[0][1])
+    assert kernel.state_tables is not None and kernel.pair_tables is not None
+    assert kernel.formula_truth is not None
+    rng = np.random.default_rng(seed)
+    world = kernel.init(rng, 64)
+    for _ in range(5):
+        world, _, _ = kernel.steps(world, rng, 1, np.zeros(0, dtype=np.int64))
+        truth = kernel.pattern_truth(world)
+        code = kernel.encode(world)
+        np.testing.assert_array_equal(kernel.formula_truth[code], truth)
+        coin = rng.random(truth.shape) < kernel.keep_prob[None]
+        need_true = kernel.hard[None] | (coin & truth & kernel.positive[None])
+        need_false = coin & ~truth & kernel.negative[None]
+        direct = kernel.sweeper.slice_sweep(
+            world.copy(), np.random.default_rng(7), need_true, need_false
+        )
+        draws = np.random.default_rng(7)
+        for c, col in enumerate(kernel.sweeper.colours):
+            u = draws.random((len(code), len(col.atoms), 1))
+            code = _slice_codes(
+                col,
+                kernel.state_tables[c],
+                kernel.pair_tables[c],
+                code,
+                need_true,
+                need_true | need_false,
+                u,
+            )
+        np.testing.assert_array_equal(code, kernel.encode(direct))

@@ -47,7 +47,8 @@ STATE_BITS = 16
 """Networks of at most this many hidden atoms run Gibbs on each chain's local world as one integer
 (bit ``i``: hidden atom ``i``), with each colour's conditionals looked up by that integer ..."""
 STATE_LIMIT = 2**21
-"""... while those tables have at most this many entries in all."""
+"""... while those tables have at most this many entries in all (MC-SAT: its truth tables of
+formulas and (formula, block) pairs at most ``8 * STATE_LIMIT``)."""
 
 
 @dataclass(frozen=True)
@@ -130,6 +131,41 @@ def sampling_blocks(net: ReducedNetwork, world: int = 0) -> SamplingBlocks:
     return SamplingBlocks(table_, base.size - nb)
 
 
+def local_worlds(h: int, chunk: int = 4096) -> list[BoolArray]:
+    """Every local world of ``h`` hidden atoms, in chunks ``[n, h + 3]``, in the order of their
+    codes (bit ``i``: hidden atom ``i``)."""
+    out = []
+    for start in range(0, 2**h, chunk):
+        codes = np.arange(start, min(start + chunk, 2**h))
+        world = np.zeros((len(codes), h + 3), dtype=bool)
+        world[:, :h] = (codes[:, None] >> np.arange(h)) & 1 == 1
+        world[:, h + 1] = True
+        out.append(world)
+    return out
+
+
+def formula_truth_table(net: ReducedNetwork) -> BoolArray | None:
+    """Truth ``[2**h, U]`` of every formula of ``net`` in every local world (by code), each read
+    from a table over the few hidden atoms it reads (``None`` past :data:`STATE_BITS` atoms or
+    :data:`TABLE_BITS` atoms read by one formula)."""
+    h = net.n_hidden
+    reads = [np.unique(a[a < h]) for a in net.atoms]
+    if h > STATE_BITS or max((len(r) for r in reads), default=0) > TABLE_BITS:
+        return None
+    codes = np.arange(2**h)
+    out = np.empty((len(reads), 2**h), dtype=bool)
+    for u, atoms in enumerate(reads):
+        small = np.zeros((2 ** len(atoms), h + 2), dtype=bool)
+        small[:, atoms] = (np.arange(len(small))[:, None] >> np.arange(len(atoms))) & 1 == 1
+        small[:, h + 1] = True
+        table = (small[:, net.atoms[u]] == net.signs[u]).any(-1).all(-1)
+        index = np.zeros(2**h, dtype=np.int64)
+        for j, a in enumerate(atoms):
+            index |= ((codes >> a) & 1) << j
+        out[u] = table[index]
+    return np.ascontiguousarray(out.T)
+
+
 @dataclass(frozen=True)
 class _Table:
     """A colour's Gibbs conditionals indexed by the blocks' Markov-blanket states."""
@@ -153,6 +189,14 @@ class _StateTable:
     blocks: int  # M
     states: int  # K
     columns: dict[int, int]  # local atom -> its column in a row of ``cond``
+
+
+def _gibbs_draws(
+    rng: np.random.Generator, shape: tuple[int, ...], table: _StateTable
+) -> FloatArray:
+    """Uniform numbers ``[*shape, M * (K - 1)]`` for :func:`_draw_codes`."""
+    u = rng.random((*shape, table.blocks))
+    return u if table.states == 2 else np.repeat(u, table.states - 1, axis=-1)
 
 
 def _draw_codes(table: _StateTable, code: IntArray, u: FloatArray) -> IntArray:
@@ -196,6 +240,30 @@ class _Colour:
     full: NDArray[np.unsignedinteger]  # [P, 1] all clause bits
     padded: bool  # some block has fewer states than K
     incidence: FloatArray  # [M, P] pair → block
+
+
+def _slice_codes(
+    col: _Colour,
+    table: _StateTable,
+    pair_truth: BoolArray,
+    code: IntArray,
+    need_true: BoolArray,
+    kept: BoolArray,
+    u: FloatArray,
+) -> IntArray:
+    """:meth:`_Sweeper.slice_sweep` for one colour on local worlds ``code``: each block drawn
+    uniformly among its states that keep every kept constraint (``need_true`` / ``kept``,
+    ``[chains, U]``), read from its pairs' truth table (:meth:`_Sweeper.pair_truth_tables`).  The
+    current state is among them, so there always is one."""
+    chains, k = len(code), col.states.shape[1]
+    truth = np.take(pair_truth, code, axis=0).reshape(chains, -1, k)
+    broken = (truth != need_true[:, col.pattern, None]) & kept[:, col.pattern, None]
+    allowed = (col.incidence @ broken) == 0  # [chains, M, K]
+    if col.padded:
+        allowed &= ~col.invalid
+    cum = np.cumsum(allowed, axis=-1)
+    below = cum[..., :-1] <= u * cum[..., -1:]
+    return (code & table.keep) + table.first + below.reshape(chains, -1) @ table.steps
 
 
 class _Sweeper:
@@ -341,10 +409,7 @@ class _Sweeper:
         size = sum(col.states.shape[0] * col.states.shape[1] for col in self.colours)
         if h > STATE_BITS or 2**h * size > STATE_LIMIT:
             return None
-        codes = np.arange(2**h)
-        world = np.zeros((2**h, h + 3), dtype=bool)
-        world[:, :h] = (codes[:, None] >> np.arange(h)) & 1 == 1
-        world[:, h + 1] = True
+        world = np.concatenate(local_worlds(h))
         bit = np.append(np.left_shift(1, np.arange(h)), [0, 0, 0])  # FALSE, TRUE, scratch: none
         out = []
         for col, blanket_table in zip(self.colours, tables, strict=True):
@@ -382,6 +447,32 @@ class _Sweeper:
                     columns,
                 )
             )
+        return out
+
+    def pair_truth_tables(self, formula_truth: BoolArray) -> list[BoolArray] | None:
+        """Per colour, the truth ``[2**h, P * K]`` of each (formula, block) pair's formula with
+        the block in each of its states, for every local world (see :meth:`state_tables`), read
+        from the formulas' truth table ``formula_truth[2**h, U]``."""
+        h = self.h
+        size = sum(len(col.pattern) * col.states.shape[1] for col in self.colours)
+        if 2**h * size > 8 * STATE_LIMIT:
+            return None
+        bit = np.append(np.left_shift(1, np.arange(h)), [0, 0, 0])
+        by_formula = np.ascontiguousarray(formula_truth.T)
+        codes = np.arange(2**h)
+        out = []
+        for col in self.colours:
+            block_codes = (col.states * bit[col.atoms][:, None, :]).sum(-1)  # [M, K]
+            owner = col.incidence.argmax(0)  # the block of each pair
+            others = (2**h - 1) & ~bit[col.atoms].sum(-1)[owner]  # [P]
+            k = col.states.shape[1]
+            truth = np.empty((len(col.pattern) * k, 2**h), dtype=bool)
+            for p, u in enumerate(col.pattern):
+                kept = codes & others[p]
+                for j in range(k):
+                    truth[p * k + j] = by_formula[u][kept | block_codes[owner[p], j]]
+            truth = np.ascontiguousarray(truth.T)
+            out.append(truth)
         return out
 
     def blankets(self, col: _Colour) -> list[list[int]]:
@@ -573,6 +664,36 @@ class _BlockKernel:
     def step(self, state: BoolArray, rng: np.random.Generator) -> tuple[BoolArray, FloatArray]:
         raise NotImplementedError
 
+    def encode(self, state: BoolArray) -> IntArray:
+        """Local worlds ``[chains, h + 3]`` as codes (bit ``i``: hidden atom ``i``)."""
+        return np.asarray(state[:, : self.h].astype(np.int64) @ np.left_shift(1, np.arange(self.h)))
+
+    def state_outputs(
+        self,
+        tables: list[_StateTable],
+        before: IntArray,
+        after: IntArray,
+        watch: IntArray,
+    ) -> tuple[BoolArray, BoolArray, FloatArray]:
+        """:meth:`steps`' outputs from the codes ``before[c, t]`` each colour's last Gibbs update
+        in step ``t`` started from and ``after[t]`` each step ended in."""
+        h = self.h
+        bit = np.left_shift(1, np.arange(h + 3))
+        code = after[-1]
+        out = np.zeros((len(code), h + 3), dtype=bool)
+        out[:, :h] = (code[:, None] & bit[:h]) != 0
+        out[:, h + 1] = True
+        # the TRUE column as a bit that is always set
+        values = ((after | bit[h + 1])[..., None] & bit[watch]) != 0
+        probs = np.zeros((*after.shape, len(watch)))
+        for c, table in enumerate(tables):
+            mine = [j for j, a in enumerate(watch) if int(a) in table.columns]
+            if mine:
+                cols = np.array([table.columns[int(watch[j])] for j in mine])
+                width = len(table.cond) // 2**h
+                probs[..., mine] = np.take(table.cond, before[c][..., None] * width + cols)
+        return out, values, probs
+
     def random_worlds(self, rng: np.random.Generator, chains: int) -> BoolArray:
         table = self.blocks.table
         world = np.zeros((chains, self.h + 3), dtype=bool)
@@ -632,35 +753,17 @@ class GibbsKernel(_BlockKernel):
         tables = self.state_tables
         if tables is None:
             return super().steps(state, rng, n, watch)
-        h, chains, n_c = self.h, state.shape[0], len(tables)
-        bit = np.left_shift(1, np.arange(h + 3))
-        code = state[:, :h].astype(np.int64) @ bit[:h]
-        draws = [rng.random((n, chains, t.blocks)) for t in tables]
-        draws = [
-            d if t.states == 2 else np.repeat(d, t.states - 1, -1)
-            for d, t in zip(draws, tables, strict=True)
-        ]
-        trace = np.empty((n * n_c + 1, chains), dtype=np.int64)  # the code before each update
+        chains, n_c = state.shape[0], len(tables)
+        code = self.encode(state)
+        draws = [_gibbs_draws(rng, (n, chains), t) for t in tables]
+        before = np.empty((n_c, n, chains), dtype=np.int64)
+        after = np.empty((n, chains), dtype=np.int64)
         for t in range(n):
             for c, table in enumerate(tables):
-                trace[t * n_c + c] = code
+                before[c, t] = code
                 code = _draw_codes(table, code, draws[c][t])
-        trace[n * n_c] = code
-        out = np.zeros((chains, h + 3), dtype=bool)
-        out[:, :h] = (code[:, None] & bit[:h]) != 0
-        out[:, h + 1] = True
-        # the TRUE column as a bit that is always set
-        after = trace[n_c::n_c] | bit[h + 1]
-        values = (after[..., None] & bit[watch]) != 0
-        probs = np.zeros((n, chains, len(watch)))
-        for c, table in enumerate(tables):
-            mine = [j for j, a in enumerate(watch) if int(a) in table.columns]
-            if mine:
-                cols = np.array([table.columns[int(watch[j])] for j in mine])
-                width = table.blocks * (len(table.cond) // (2**h * table.blocks))
-                index = trace[c : n * n_c : n_c][..., None] * width + cols
-                probs[..., mine] = np.take(table.cond, index)
-        return out, values, probs
+            after[t] = code
+        return self.state_outputs(tables, before, after, watch)
 
 
 class MCSATKernel(_BlockKernel):
@@ -692,6 +795,47 @@ class MCSATKernel(_BlockKernel):
         self.gibbs_sweeps = gibbs_sweeps
         self.tables = self.sweeper.tables(self.soft, self.hard) if gibbs_sweeps else None
         self.slice_tables = self.sweeper.slice_tables() if gibbs_sweeps else None
+        self.state_tables = (
+            self.sweeper.state_tables(self.soft, self.hard, self.tables)
+            if self.tables is not None
+            else None
+        )
+        self.formula_truth = formula_truth_table(net) if self.state_tables else None
+        self.pair_tables = (
+            None
+            if self.formula_truth is None
+            else self.sweeper.pair_truth_tables(self.formula_truth)
+        )
+
+    def steps(
+        self, state: BoolArray, rng: np.random.Generator, n: int, watch: IntArray
+    ) -> tuple[BoolArray, BoolArray, FloatArray]:
+        tables, pairs, truth_of = self.state_tables, self.pair_tables, self.formula_truth
+        if tables is None or pairs is None or truth_of is None:
+            return super().steps(state, rng, n, watch)
+        chains = state.shape[0]
+        colours = self.sweeper.colours
+        code = self.encode(state)
+        slice_u = [rng.random((n, self.sweeps, chains, len(col.atoms), 1)) for col in colours]
+        gibbs_u = [_gibbs_draws(rng, (n, self.gibbs_sweeps, chains), t) for t in tables]
+        before = np.empty((len(tables), n, chains), dtype=np.int64)
+        after = np.empty((n, chains), dtype=np.int64)
+        for t in range(n):
+            truth = np.take(truth_of, code, axis=0)
+            coin = rng.random(truth.shape) < self.keep_prob
+            need_true = self.hard | (coin & truth & self.positive)
+            kept = need_true | (coin & ~truth & self.negative)
+            for r in range(self.sweeps):
+                for c, (col, table) in enumerate(zip(colours, tables, strict=True)):
+                    code = _slice_codes(
+                        col, table, pairs[c], code, need_true, kept, slice_u[c][t, r]
+                    )
+            for r in range(self.gibbs_sweeps):
+                for c, table in enumerate(tables):
+                    before[c, t] = code
+                    code = _draw_codes(table, code, gibbs_u[c][t, r])
+            after[t] = code
+        return self.state_outputs(tables, before, after, watch)
 
     def step(self, state: BoolArray, rng: np.random.Generator) -> tuple[BoolArray, FloatArray]:
         world = state.copy()

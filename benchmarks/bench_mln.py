@@ -3,6 +3,7 @@ script; prints figures).
 
     python benchmarks/bench_mln.py [--only learn|exact|samplers|meals] [--samples N --chains N ...]
         [--markdown]
+    python benchmarks/bench_mln.py --against ../wt-base [--rounds 2] [--markdown]
 
 Figures: learning on all 703 worlds with the authors' predicate.txt + formula.txt (BPLL and PLL),
 one exact query on inference_data.txt with its answers dropped, 1,000 queries in one batch; the
@@ -12,6 +13,11 @@ parsing + grounding pracmln's ``meals`` example.  ``--samples/--chains/--burn-in
 runs (default: the engine's defaults); the script uses only ``model.query``, so it also runs against
 older commits (``PYTHONPATH=<other worktree>``) for side-by-side figures.  ``--markdown`` prints
 the figures as the markdown tables of ``docs/benchmarks.md`` instead, with the date and machine.
+
+``--against DIR`` compares the samplers' time per sample with another checkout (e.g. a git
+worktree of an older commit): every reference query and method runs in a fresh process, with
+``PYTHONPATH=DIR`` and with this checkout in turn (the order swapped each round), each at its own
+defaults; the table gives the best time per sample of each over ``--rounds`` and their ratio.
 """
 
 from __future__ import annotations
@@ -20,6 +26,9 @@ import argparse
 import functools
 import inspect
 import json
+import os
+import subprocess
+import sys
 import time
 import warnings
 from collections.abc import Callable
@@ -59,12 +68,14 @@ class Figures:
     """A run's figures: printed as they come, or (``markdown``) as tables at the end."""
 
     markdown: bool
+    json_lines: bool = False
     timed: list[tuple[str, str, str, str]] = field(default_factory=list)
+    ratios: list[tuple[str, str, str, str, str, str]] = field(default_factory=list)
     samplers: list[tuple[str, str, str, str, str]] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
 
     def say(self, text: str) -> None:
-        if not self.markdown:
+        if not self.markdown and not self.json_lines:
             print(text)
 
     def report(self, name: str, seconds: float, target: float) -> None:
@@ -80,11 +91,30 @@ class Figures:
         self, name: str, method: str, per_sample_s: float, wall_s: float, error: float, warned: bool
     ) -> None:
         flag = "  (mixing warning)" if warned else ""
+        if self.json_lines:
+            row = {"name": name, "method": method, "per_sample_s": per_sample_s, "error": error}
+            print(json.dumps(row | {"wall_s": wall_s, "warned": warned}))
         self.say(
             f"{name:<58} {method:<6} {per_sample_s * 1e6:10.2f} {wall_s:8.3f} {error:8.4f}{flag}"
         )
         self.samplers.append(
             (name, method, f"{per_sample_s * 1e6:.2f}", f"{wall_s:.3f}", f"{error:.4f}" + flag)
+        )
+
+    def compared(self, name: str, method: str, base: float, new: float, error: float) -> None:
+        self.say(
+            f"{name:<58} {method:<6} {base * 1e6:10.2f} {new * 1e6:8.3f} {base / new:7.0f}x"
+            f" {error:8.4f}"
+        )
+        self.ratios.append(
+            (
+                name,
+                method,
+                f"{base * 1e6:.2f}",
+                f"{new * 1e6:.3f}",
+                f"{base / new:.0f}×",
+                f"{error:.4f}",
+            )
         )
 
     def note(self, text: str) -> None:
@@ -99,6 +129,16 @@ class Figures:
         if self.samplers:
             header = ("example / evidence", "method", "µs per sample", "wall s", "error vs exact")
             print("\n" + markdown_table(header, self.samplers))
+        if self.ratios:
+            columns = (
+                "example / evidence",
+                "method",
+                "µs per sample, other",
+                "µs per sample, this",
+                "ratio",
+                "error vs exact, this",
+            )
+            print("\n" + markdown_table(columns, self.ratios))
         if self.timed:
             print("\n" + markdown_table(("figure", "measured", "target", "ratio"), self.timed))
         for text in self.notes:
@@ -141,7 +181,10 @@ def run_sampler(
     return result, seconds, bool(caught)
 
 
-def bench_samplers(figures: Figures, settings: dict[str, int], methods: list[str]) -> None:
+def bench_samplers(
+    figures: Figures, settings: dict[str, int], methods: list[str], case: int | None = None
+) -> None:
+    case_index = case
     n = settings["samples"] * settings["chains"]
     figures.say(
         f"samplers: {settings['chains']} chains x {settings['samples']} samples"
@@ -151,7 +194,9 @@ def bench_samplers(figures: Figures, settings: dict[str, int], methods: list[str
         cases = json.loads((EXAMPLES / "reference_marginals.json").read_text())
         figures.say(f"{'example':<58} {'method':<6} {'us/sample':>10} {'wall s':>8} {'error':>8}")
         worst = {"gibbs": 0.0, "mcsat": 0.0}
-        for case in cases:
+        for index, case in enumerate(cases):
+            if index != case_index and case_index is not None:
+                continue
             name = f"{Path(case['mln']).stem} / {Path(case['dbs'][0]).stem}"
             mln = MLN.from_file(EXAMPLES / case["mln"], grammar=case["grammar"].lower())
             db = read_databases(EXAMPLES / case["dbs"][0], mln)[0]
@@ -159,6 +204,9 @@ def bench_samplers(figures: Figures, settings: dict[str, int], methods: list[str
             closed = case["mln"].split("/")[0] in CLOSED_WORLD
             model = compile_mln(mln, databases=[db])
             exact = model.query(db, queries, closed_world=closed)
+            for method in methods if case_index is not None else ():
+                # one query alone in a process: a short run first, so both sides time a warm one
+                run_sampler(model, db, queries, method, closed, settings | {"samples": 10})
             for method in methods:
                 result, seconds, warned = run_sampler(model, db, queries, method, closed, settings)
                 error = max(abs(result[k] - exact[k]) for k in exact)
@@ -167,6 +215,8 @@ def bench_samplers(figures: Figures, settings: dict[str, int], methods: list[str
         figures.say("worst error: " + ", ".join(f"{m} {worst[m]:.4f}" for m in methods))
     else:
         figures.note(f"pracmln examples not found at {EXAMPLES}")
+    if case_index is not None:
+        return
     if (DATA / "learnt_mln.mln").is_file():
         learnt = MLN.from_file(DATA / "learnt_mln.mln")
         evidence = read_databases(DATA / "inference_data.txt", learnt)[0].without(ANSWERS)
@@ -203,6 +253,39 @@ def bench_meals(figures: Figures) -> None:
     figures.report("meals: parse + ground (query1.db)", done - start, 5.0)
 
 
+def compare(figures: Figures, other: Path, rounds: int, methods: list[str]) -> None:
+    """Per-sample time of every reference query against the checkout ``other``, alternating."""
+    here = Path(__file__).resolve().parents[1]
+    cases = json.loads((EXAMPLES / "reference_marginals.json").read_text())
+    figures.say(f"per-sample time against {other}, best of {rounds} alternating runs each")
+
+    def one(tree: Path, index: int, method: str) -> tuple[float, float]:
+        env = dict(os.environ, PYTHONPATH=str(tree))
+        command = [sys.executable, __file__, "--only", "samplers", "--methods", method]
+        out = subprocess.run(
+            [*command, "--case", str(index), "--json"],
+            env=env,
+            check=True,
+            capture_output=True,
+            text=True,
+        ).stdout
+        row = json.loads(out.strip().splitlines()[-1])
+        return float(row["per_sample_s"]), float(row["error"])
+
+    for index, case in enumerate(cases):
+        name = f"{Path(case['mln']).stem} / {Path(case['dbs'][0]).stem}"
+        for method in methods:
+            theirs: list[tuple[float, float]] = []
+            ours: list[tuple[float, float]] = []
+            for r in range(rounds):
+                order = [(other, theirs), (here, ours)]
+                for tree, times in order if r % 2 == 0 else order[::-1]:
+                    times.append(one(tree, index, method))
+            base, new = min(t for t, _ in theirs), min(t for t, _ in ours)
+            error = max(e for _, e in ours)
+            figures.compared(name, method, base, new, error)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", choices=["learn", "exact", "samplers", "meals"])
@@ -211,17 +294,24 @@ def main() -> None:
     parser.add_argument("--burn-in", type=int)
     parser.add_argument("--methods", default="gibbs,mcsat", help="samplers to run, comma-separated")
     parser.add_argument("--markdown", action="store_true", help="print markdown tables at the end")
+    parser.add_argument("--case", type=int, help="samplers: only this reference query (index)")
+    parser.add_argument("--json", action="store_true", help="samplers: a JSON line per figure")
+    parser.add_argument("--against", type=Path, help="compare per-sample times with a checkout")
+    parser.add_argument("--rounds", type=int, default=2, help="--against: runs of each")
     args = parser.parse_args()
-    figures = Figures(markdown=args.markdown)
+    figures = Figures(markdown=args.markdown, json_lines=args.json)
     figures.say(f"graspaff.mln from {Path(graspaff.mln.__file__).parent}")
-    bench_all(figures, args)
+    if args.against is not None:
+        compare(figures, args.against.resolve(), args.rounds, args.methods.split(","))
+    else:
+        bench_all(figures, args)
     if args.markdown:
         figures.print_markdown()
 
 
 def bench_all(figures: Figures, args: argparse.Namespace) -> None:
     if args.only in (None, "samplers"):
-        bench_samplers(figures, sampler_settings(args), args.methods.split(","))
+        bench_samplers(figures, sampler_settings(args), args.methods.split(","), args.case)
     if args.only in (None, "meals"):
         bench_meals(figures)
     if args.only not in (None, "learn", "exact"):

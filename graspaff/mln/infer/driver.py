@@ -126,17 +126,38 @@ def run_chains(
     halves = np.zeros((2, chains, n_q))
     middle = np.zeros((chains, n_q))  # the middle states of an odd number of samples
     p_true = np.zeros((chains, n_q))
+    # a query of one literal over a watched atom (the others TRUE padding) counts that atom's
+    # values summed over the steps; the others are conjunctions evaluated step by step
+    literal = (indicator_atoms != hidden + 1).sum(-1) == 1
+    position = np.where(indicator_atoms != hidden + 1, inverse, -1).max(-1)
+    positive = indicator_signs[rows, np.argmax(indicator_atoms != hidden + 1, -1)]
+    conj = np.flatnonzero(~literal)
+    sums = np.zeros((3, chains, len(watch)))  # values summed over the first half, middle, second
+    conj_hits = np.zeros((3, chains, len(conj)))
+    counts = np.zeros(3)
     for start in range(0, samples, batch):
         n = min(batch, samples - start)
         state, values, probs = kernel.steps(state, rng, n, watch)
-        hit = values[:, :, inverse[:, 0]] == indicator_signs[:, 0]  # [n, chains, Q]
-        for j in range(1, inverse.shape[1]):
-            hit &= values[:, :, inverse[:, j]] == indicator_signs[:, j]
-        p_true += probs[:, :, rb_watch].sum(0)
+        p_true += probs.sum(0)[:, rb_watch]
         step = start + np.arange(n)
-        halves[0] += hit[step < half].sum(0)
-        halves[1] += hit[step >= samples - half].sum(0)
-        middle += hit[(step >= half) & (step < samples - half)].sum(0)
+        part = np.where(step < half, 0, np.where(step >= samples - half, 2, 1))
+        hit = None
+        if len(conj):
+            hit = values[:, :, inverse[conj, 0]] == indicator_signs[conj, 0]
+            for j in range(1, inverse.shape[1]):
+                hit &= values[:, :, inverse[conj, j]] == indicator_signs[conj, j]
+        for k in range(3):
+            chosen = part == k
+            if chosen.any():
+                counts[k] += chosen.sum()
+                sums[k] += values[chosen].sum(0)
+                if hit is not None:
+                    conj_hits[k] += hit[chosen].sum(0)
+    parts = np.zeros((3, chains, n_q))
+    one = sums[:, :, position[literal]]
+    parts[:, :, literal] = np.where(positive[literal], one, counts[:, None, None] - one)
+    parts[:, :, conj] = conj_hits
+    halves[0], middle, halves[1] = parts[0], parts[1], parts[2]
     hits = (halves[0] + halves[1] + middle).sum(0)
     if hidden:
         p_sum = p_true.sum(0)

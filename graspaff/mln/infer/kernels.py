@@ -204,7 +204,7 @@ def _draw_codes(table: _StateTable, code: IntArray, u: FloatArray) -> IntArray:
     holds each block's uniform number K - 1 times.  Block m lands in the first state whose
     cumulative probability passes its ``u``, i.e. past every state whose does not; those are
     counted, as code steps, by one product."""
-    below = np.take(table.cdf, code, axis=0) <= u
+    below = table.cdf.take(code, axis=0) <= u
     return (code & table.keep) + table.first + below @ table.steps
 
 
@@ -256,7 +256,7 @@ def _slice_codes(
     ``[chains, U]``), read from its pairs' truth table (:meth:`_Sweeper.pair_truth_tables`).  The
     current state is among them, so there always is one."""
     chains, k = len(code), col.states.shape[1]
-    truth = np.take(pair_truth, code, axis=0).reshape(chains, -1, k)
+    truth = pair_truth.take(code, axis=0).reshape(chains, -1, k)
     broken = (truth != need_true[:, col.pattern, None]) & kept[:, col.pattern, None]
     allowed = (col.incidence @ broken) == 0  # [chains, M, K]
     if col.padded:
@@ -691,7 +691,7 @@ class _BlockKernel:
             if mine:
                 cols = np.array([table.columns[int(watch[j])] for j in mine])
                 width = len(table.cond) // 2**h
-                probs[..., mine] = np.take(table.cond, before[c][..., None] * width + cols)
+                probs[..., mine] = table.cond.take(before[c][..., None] * width + cols)
         return out, values, probs
 
     def random_worlds(self, rng: np.random.Generator, chains: int) -> BoolArray:
@@ -821,7 +821,7 @@ class MCSATKernel(_BlockKernel):
         before = np.empty((len(tables), n, chains), dtype=np.int64)
         after = np.empty((n, chains), dtype=np.int64)
         for t in range(n):
-            truth = np.take(truth_of, code, axis=0)
+            truth = truth_of.take(code, axis=0)
             coin = rng.random(truth.shape) < self.keep_prob
             need_true = self.hard | (coin & truth & self.positive)
             kept = need_true | (coin & ~truth & self.negative)

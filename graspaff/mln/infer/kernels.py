@@ -32,6 +32,8 @@ __all__ = ["GibbsKernel", "MCSATKernel", "SamplingBlocks", "sampling_blocks"]
 BoolArray = NDArray[np.bool_]
 IntArray = NDArray[np.int64]
 FloatArray = NDArray[np.float64]
+CodeArray = NDArray[np.int32]
+"""Local worlds as codes (bit ``i``: hidden atom ``i``)."""
 
 NEAR_DETERMINISTIC = 4.0
 """Formulas with ``|weight|`` at least this (or hard) join the blocks they touch."""
@@ -199,7 +201,7 @@ def _gibbs_draws(
     return u if table.states == 2 else np.repeat(u, table.states - 1, axis=-1)
 
 
-def _draw_codes(table: _StateTable, code: IntArray, u: FloatArray) -> IntArray:
+def _draw_codes(table: _StateTable, code: CodeArray, u: FloatArray) -> CodeArray:
     """One draw of the colour's blocks for local worlds ``code``: ``u[chains, M * (K - 1)]``
     holds each block's uniform number K - 1 times.  Block m lands in the first state whose
     cumulative probability passes its ``u``, i.e. past every state whose does not; those are
@@ -246,11 +248,11 @@ def _slice_codes(
     col: _Colour,
     table: _StateTable,
     pair_truth: BoolArray,
-    code: IntArray,
+    code: CodeArray,
     need_true: BoolArray,
     kept: BoolArray,
     u: FloatArray,
-) -> IntArray:
+) -> CodeArray:
     """:meth:`_Sweeper.slice_sweep` for one colour on local worlds ``code``: each block drawn
     uniformly among its states that keep every kept constraint (``need_true`` / ``kept``,
     ``[chains, U]``), read from its pairs' truth table (:meth:`_Sweeper.pair_truth_tables`).  The
@@ -439,7 +441,7 @@ class _Sweeper:
                 _StateTable(
                     np.ascontiguousarray(cdf.reshape(2**h, -1)),
                     np.ascontiguousarray(cond).ravel(),
-                    np.diff(block_codes, axis=-1).ravel(),
+                    np.diff(block_codes, axis=-1).ravel().astype(np.int32),
                     int(block_codes[:, 0].sum()),
                     keep,
                     m,
@@ -645,6 +647,7 @@ class _BlockKernel:
         self.used = np.flatnonzero((self.weights != 0) | self.hard)
         self.blocks = sampling_blocks(net, world)
         self.sweeper = _Sweeper(net, self.used, self.blocks.table)
+        self._watched: tuple[bytes, list[tuple[IntArray, FloatArray]]] | None = None
 
     def steps(
         self, state: BoolArray, rng: np.random.Generator, n: int, watch: IntArray
@@ -664,21 +667,22 @@ class _BlockKernel:
     def step(self, state: BoolArray, rng: np.random.Generator) -> tuple[BoolArray, FloatArray]:
         raise NotImplementedError
 
-    def encode(self, state: BoolArray) -> IntArray:
+    def encode(self, state: BoolArray) -> CodeArray:
         """Local worlds ``[chains, h + 3]`` as codes (bit ``i``: hidden atom ``i``)."""
-        return np.asarray(state[:, : self.h].astype(np.int64) @ np.left_shift(1, np.arange(self.h)))
+        bits = np.left_shift(1, np.arange(self.h), dtype=np.int32)
+        return np.asarray(state[:, : self.h].astype(np.int32) @ bits)
 
     def state_outputs(
         self,
         tables: list[_StateTable],
-        before: IntArray,
-        after: IntArray,
+        before: CodeArray,
+        after: CodeArray,
         watch: IntArray,
     ) -> tuple[BoolArray, BoolArray, FloatArray]:
         """:meth:`steps`' outputs from the codes ``before[c, t]`` each colour's last Gibbs update
         in step ``t`` started from and ``after[t]`` each step ended in."""
         h = self.h
-        bit = np.left_shift(1, np.arange(h + 3))
+        bit = np.left_shift(1, np.arange(h + 3), dtype=np.int32)
         code = after[-1]
         out = np.zeros((len(code), h + 3), dtype=bool)
         out[:, :h] = (code[:, None] & bit[:h]) != 0
@@ -686,13 +690,27 @@ class _BlockKernel:
         # the TRUE column as a bit that is always set
         values = ((after | bit[h + 1])[..., None] & bit[watch]) != 0
         probs = np.zeros((*after.shape, len(watch)))
-        for c, table in enumerate(tables):
-            mine = [j for j, a in enumerate(watch) if int(a) in table.columns]
-            if mine:
-                cols = np.array([table.columns[int(watch[j])] for j in mine])
-                width = len(table.cond) // 2**h
-                probs[..., mine] = table.cond.take(before[c][..., None] * width + cols)
+        for c, (mine, cond) in enumerate(self.watched_conditionals(tables, watch)):
+            if len(mine):
+                probs[..., mine] = cond.take(before[c], axis=0)
         return out, values, probs
+
+    def watched_conditionals(
+        self, tables: list[_StateTable], watch: IntArray
+    ) -> list[tuple[IntArray, FloatArray]]:
+        """Per colour, the places in ``watch`` of its atoms and their conditionals
+        ``[2**h, len]`` (kept for the last ``watch`` asked)."""
+        key = watch.tobytes()
+        if self._watched is None or self._watched[0] != key:
+            h = self.h
+            parts = []
+            for table in tables:
+                mine = np.array([j for j, a in enumerate(watch) if int(a) in table.columns])
+                cols = [table.columns[int(watch[j])] for j in mine]
+                cond = table.cond.reshape(2**h, -1)[:, cols]
+                parts.append((mine.astype(np.int64), np.ascontiguousarray(cond)))
+            self._watched = (key, parts)
+        return self._watched[1]
 
     def random_worlds(self, rng: np.random.Generator, chains: int) -> BoolArray:
         table = self.blocks.table
@@ -756,8 +774,8 @@ class GibbsKernel(_BlockKernel):
         chains, n_c = state.shape[0], len(tables)
         code = self.encode(state)
         draws = [_gibbs_draws(rng, (n, chains), t) for t in tables]
-        before = np.empty((n_c, n, chains), dtype=np.int64)
-        after = np.empty((n, chains), dtype=np.int64)
+        before = np.empty((n_c, n, chains), dtype=np.int32)
+        after = np.empty((n, chains), dtype=np.int32)
         for t in range(n):
             for c, table in enumerate(tables):
                 before[c, t] = code
@@ -818,8 +836,8 @@ class MCSATKernel(_BlockKernel):
         code = self.encode(state)
         slice_u = [rng.random((n, self.sweeps, chains, len(col.atoms), 1)) for col in colours]
         gibbs_u = [_gibbs_draws(rng, (n, self.gibbs_sweeps, chains), t) for t in tables]
-        before = np.empty((len(tables), n, chains), dtype=np.int64)
-        after = np.empty((n, chains), dtype=np.int64)
+        before = np.empty((len(tables), n, chains), dtype=np.int32)
+        after = np.empty((n, chains), dtype=np.int32)
         for t in range(n):
             truth = truth_of.take(code, axis=0)
             coin = rng.random(truth.shape) < self.keep_prob

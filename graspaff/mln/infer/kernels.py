@@ -1,11 +1,14 @@
 """Markov-chain kernels over the blocks of a reduced network (kept apart from the driver, numpyro
 style).
 
-Each kernel has ``init(rng, chains) -> state`` and ``step(state, rng) -> (state, atom_probs)``.
-``state`` is the ``[chains, h + 3]`` boolean array of local worlds (columns ``h`` FALSE, ``h + 1``
-TRUE, ``h + 2`` scratch), so many chains advance together as array operations; ``atom_probs``
-``[chains, h]`` are the atoms' conditional probabilities of being true at their last update.
-Every random draw comes from the ``numpy.random.Generator`` passed in.
+Each kernel has ``init(rng, chains) -> state``, ``step(state, rng) -> (state, atom_probs)`` and
+``steps(state, rng, n, watch) -> (state, values, atom_probs)`` (``n`` steps; the watched atoms'
+values and conditionals after each).  ``state`` is the ``[chains, h + 3]`` boolean array of local
+worlds (columns ``h`` FALSE, ``h + 1`` TRUE, ``h + 2`` scratch), so many chains advance together
+as array operations; ``atom_probs`` ``[chains, h]`` are the atoms' conditional probabilities of
+being true at their last update.  Every random draw comes from the ``numpy.random.Generator``
+passed in.  On networks of at most :data:`STATE_BITS` hidden atoms ``steps`` runs on one integer
+per chain (its local world's code) with every colour's conditionals tabulated per code.
 
 Both kernels update *sampling blocks* one colour at a time: a block is a binary atom, a functional
 block (its one-hot states), or a group of those joined because a hard or near-deterministic formula
@@ -254,9 +257,10 @@ def _slice_codes(
     u: FloatArray,
 ) -> CodeArray:
     """:meth:`_Sweeper.slice_sweep` for one colour on local worlds ``code``: each block drawn
-    uniformly among its states that keep every kept constraint (``need_true`` / ``kept``,
-    ``[chains, U]``), read from its pairs' truth table (:meth:`_Sweeper.pair_truth_tables`).  The
-    current state is among them, so there always is one."""
+    uniformly among its states under which every ``kept`` formula (``[chains, U]``) has the truth
+    ``need_true`` (true for a kept ``need_true``, false for a kept ``need_false`` constraint), read
+    from its pairs' truth table (:meth:`_Sweeper.pair_truth_tables`).  The current state is among
+    them, so there always is one."""
     chains, k = len(code), col.states.shape[1]
     truth = pair_truth.take(code, axis=0).reshape(chains, -1, k)
     broken = (truth != need_true[:, col.pattern, None]) & kept[:, col.pattern, None]
@@ -836,18 +840,16 @@ class MCSATKernel(_BlockKernel):
         code = self.encode(state)
         slice_u = [rng.random((n, self.sweeps, chains, len(col.atoms), 1)) for col in colours]
         gibbs_u = [_gibbs_draws(rng, (n, self.gibbs_sweeps, chains), t) for t in tables]
+        coins = rng.random((n, chains, len(self.keep_prob))) < self.keep_prob
         before = np.empty((len(tables), n, chains), dtype=np.int32)
         after = np.empty((n, chains), dtype=np.int32)
         for t in range(n):
+            # a kept formula keeps its truth: satisfied positive, falsified negative ones, hard
             truth = truth_of.take(code, axis=0)
-            coin = rng.random(truth.shape) < self.keep_prob
-            need_true = self.hard | (coin & truth & self.positive)
-            kept = need_true | (coin & ~truth & self.negative)
+            kept = (coins[t] & np.where(truth, self.positive, self.negative)) | self.hard
             for r in range(self.sweeps):
                 for c, (col, table) in enumerate(zip(colours, tables, strict=True)):
-                    code = _slice_codes(
-                        col, table, pairs[c], code, need_true, kept, slice_u[c][t, r]
-                    )
+                    code = _slice_codes(col, table, pairs[c], code, truth, kept, slice_u[c][t, r])
             for r in range(self.gibbs_sweeps):
                 for c, table in enumerate(tables):
                     before[c, t] = code

@@ -1,11 +1,14 @@
 """Markov-chain kernels over the blocks of a reduced network (kept apart from the driver, numpyro
 style).
 
-Each kernel has ``init(rng, chains) -> state`` and ``step(state, rng) -> (state, atom_probs)``.
-``state`` is the ``[chains, h + 3]`` boolean array of local worlds (columns ``h`` FALSE, ``h + 1``
-TRUE, ``h + 2`` scratch), so many chains advance together as array operations; ``atom_probs``
-``[chains, h]`` are the atoms' conditional probabilities of being true at their last update.
-Every random draw comes from the ``numpy.random.Generator`` passed in.
+Each kernel has ``init(rng, chains) -> state``, ``step(state, rng) -> (state, atom_probs)`` and
+``steps(state, rng, n, watch) -> (state, values, atom_probs)`` (``n`` steps; the watched atoms'
+values and conditionals after each).  ``state`` is the ``[chains, h + 3]`` boolean array of local
+worlds (columns ``h`` FALSE, ``h + 1`` TRUE, ``h + 2`` scratch), so many chains advance together
+as array operations; ``atom_probs`` ``[chains, h]`` are the atoms' conditional probabilities of
+being true at their last update.  Every random draw comes from the ``numpy.random.Generator``
+passed in.  On networks of at most :data:`STATE_BITS` hidden atoms ``steps`` runs on one integer
+per chain (its local world's code) with every colour's conditionals tabulated per code.
 
 Both kernels update *sampling blocks* one colour at a time: a block is a binary atom, a functional
 block (its one-hot states), or a group of those joined because a hard or near-deterministic formula
@@ -32,6 +35,8 @@ __all__ = ["GibbsKernel", "MCSATKernel", "SamplingBlocks", "sampling_blocks"]
 BoolArray = NDArray[np.bool_]
 IntArray = NDArray[np.int64]
 FloatArray = NDArray[np.float64]
+CodeArray = NDArray[np.int32]
+"""Local worlds as codes (bit ``i``: hidden atom ``i``)."""
 
 NEAR_DETERMINISTIC = 4.0
 """Formulas with ``|weight|`` at least this (or hard) join the blocks they touch."""
@@ -43,6 +48,12 @@ TABLE_LIMIT = 2**20
 """... while a colour's tables have at most this many entries."""
 INIT_SWEEPS = 200
 """Most annealed sweeps spent finding initial worlds that satisfy the hard formulas."""
+STATE_BITS = 16
+"""Networks of at most this many hidden atoms run Gibbs on each chain's local world as one integer
+(bit ``i``: hidden atom ``i``), with each colour's conditionals looked up by that integer ..."""
+STATE_LIMIT = 2**21
+"""... while those tables have at most this many entries in all (MC-SAT: its truth tables of
+formulas and (formula, block) pairs at most ``8 * STATE_LIMIT``)."""
 
 
 @dataclass(frozen=True)
@@ -125,6 +136,41 @@ def sampling_blocks(net: ReducedNetwork, world: int = 0) -> SamplingBlocks:
     return SamplingBlocks(table_, base.size - nb)
 
 
+def local_worlds(h: int, chunk: int = 4096) -> list[BoolArray]:
+    """Every local world of ``h`` hidden atoms, in chunks ``[n, h + 3]``, in the order of their
+    codes (bit ``i``: hidden atom ``i``)."""
+    out = []
+    for start in range(0, 2**h, chunk):
+        codes = np.arange(start, min(start + chunk, 2**h))
+        world = np.zeros((len(codes), h + 3), dtype=bool)
+        world[:, :h] = (codes[:, None] >> np.arange(h)) & 1 == 1
+        world[:, h + 1] = True
+        out.append(world)
+    return out
+
+
+def formula_truth_table(net: ReducedNetwork) -> BoolArray | None:
+    """Truth ``[2**h, U]`` of every formula of ``net`` in every local world (by code), each read
+    from a table over the few hidden atoms it reads (``None`` past :data:`STATE_BITS` atoms or
+    :data:`TABLE_BITS` atoms read by one formula)."""
+    h = net.n_hidden
+    reads = [np.unique(a[a < h]) for a in net.atoms]
+    if h > STATE_BITS or max((len(r) for r in reads), default=0) > TABLE_BITS:
+        return None
+    codes = np.arange(2**h)
+    out = np.empty((len(reads), 2**h), dtype=bool)
+    for u, atoms in enumerate(reads):
+        small = np.zeros((2 ** len(atoms), h + 2), dtype=bool)
+        small[:, atoms] = (np.arange(len(small))[:, None] >> np.arange(len(atoms))) & 1 == 1
+        small[:, h + 1] = True
+        table = (small[:, net.atoms[u]] == net.signs[u]).any(-1).all(-1)
+        index = np.zeros(2**h, dtype=np.int64)
+        for j, a in enumerate(atoms):
+            index |= ((codes >> a) & 1) << j
+        out[u] = table[index]
+    return np.ascontiguousarray(out.T)
+
+
 @dataclass(frozen=True)
 class _Table:
     """A colour's Gibbs conditionals indexed by the blocks' Markov-blanket states."""
@@ -133,6 +179,38 @@ class _Table:
     powers: IntArray  # [B] 2**j
     cdf: FloatArray  # [M, 2**B, K] cumulative conditional of the block's states
     cond: FloatArray  # [M, 2**B, A] conditional probability of each of the block's atoms
+
+
+@dataclass(frozen=True)
+class _StateTable:
+    """A colour's Gibbs conditionals indexed by the code of the whole local world (bit ``i``:
+    hidden atom ``i``)."""
+
+    cdf: FloatArray  # [2**h, M * (K - 1)] cumulative conditional of block m's states 0..K-2
+    cond: FloatArray  # [2**h * M * A] conditional probability of each block atom, row-major
+    steps: IntArray  # [M * (K - 1)] code of block m's state k + 1 minus that of state k
+    first: int  # the code of every block in its state 0
+    keep: int  # the bits of the atoms outside the colour's blocks
+    blocks: int  # M
+    states: int  # K
+    columns: dict[int, int]  # local atom -> its column in a row of ``cond``
+
+
+def _gibbs_draws(
+    rng: np.random.Generator, shape: tuple[int, ...], table: _StateTable
+) -> FloatArray:
+    """Uniform numbers ``[*shape, M * (K - 1)]`` for :func:`_draw_codes`."""
+    u = rng.random((*shape, table.blocks))
+    return u if table.states == 2 else np.repeat(u, table.states - 1, axis=-1)
+
+
+def _draw_codes(table: _StateTable, code: CodeArray, u: FloatArray) -> CodeArray:
+    """One draw of the colour's blocks for local worlds ``code``: ``u[chains, M * (K - 1)]``
+    holds each block's uniform number K - 1 times.  Block m lands in the first state whose
+    cumulative probability passes its ``u``, i.e. past every state whose does not; those are
+    counted, as code steps, by one product."""
+    below = table.cdf.take(code, axis=0) <= u
+    return (code & table.keep) + table.first + below @ table.steps
 
 
 @dataclass(frozen=True)
@@ -167,6 +245,31 @@ class _Colour:
     full: NDArray[np.unsignedinteger]  # [P, 1] all clause bits
     padded: bool  # some block has fewer states than K
     incidence: FloatArray  # [M, P] pair → block
+
+
+def _slice_codes(
+    col: _Colour,
+    table: _StateTable,
+    pair_truth: BoolArray,
+    code: CodeArray,
+    need_true: BoolArray,
+    kept: BoolArray,
+    u: FloatArray,
+) -> CodeArray:
+    """:meth:`_Sweeper.slice_sweep` for one colour on local worlds ``code``: each block drawn
+    uniformly among its states under which every ``kept`` formula (``[chains, U]``) has the truth
+    ``need_true`` (true for a kept ``need_true``, false for a kept ``need_false`` constraint), read
+    from its pairs' truth table (:meth:`_Sweeper.pair_truth_tables`).  The current state is among
+    them, so there always is one."""
+    chains, k = len(code), col.states.shape[1]
+    truth = pair_truth.take(code, axis=0).reshape(chains, -1, k)
+    broken = (truth != need_true[:, col.pattern, None]) & kept[:, col.pattern, None]
+    allowed = (col.incidence @ broken) == 0  # [chains, M, K]
+    if col.padded:
+        allowed &= ~col.invalid
+    cum = np.cumsum(allowed, axis=-1)
+    below = cum[..., :-1] <= u * cum[..., -1:]
+    return (code & table.keep) + table.first + below.reshape(chains, -1) @ table.steps
 
 
 class _Sweeper:
@@ -299,6 +402,83 @@ class _Sweeper:
                 cond[m] = prob @ col.state_values[m]
             powers = np.left_shift(1, np.arange(blanket.shape[1]))
             out.append(_Table(blanket, powers, cdf, cond))
+        return out
+
+    def state_tables(
+        self, weights: FloatArray, hard: BoolArray, tables: list[_Table | None]
+    ) -> list[_StateTable] | None:
+        """Per colour, the blocks' conditionals for every local world (when the network has at
+        most :data:`STATE_BITS` hidden atoms and the tables :data:`STATE_LIMIT` entries), so
+        that a sweep is a lookup and a draw per colour on one integer per chain.  They are read
+        from the colour's blanket table (:meth:`tables`, the same weights) where it has one."""
+        h = self.h
+        size = sum(col.states.shape[0] * col.states.shape[1] for col in self.colours)
+        if h > STATE_BITS or 2**h * size > STATE_LIMIT:
+            return None
+        world = np.concatenate(local_worlds(h))
+        bit = np.append(np.left_shift(1, np.arange(h)), [0, 0, 0])  # FALSE, TRUE, scratch: none
+        out = []
+        for col, blanket_table in zip(self.colours, tables, strict=True):
+            k = col.states.shape[1]
+            if blanket_table is not None:
+                rows = np.arange(len(col.atoms))[None]
+                idx = world[:, blanket_table.blanket] @ blanket_table.powers  # [2**h, M]
+                cum = blanket_table.cdf[rows, idx]
+                cond = blanket_table.cond[rows, idx]
+            else:
+                energy = self.energy(col, world, weights, hard, None, math.inf)  # [2**h, M, K]
+                top = energy.max(-1, keepdims=True)
+                prob = np.exp(energy - np.where(np.isneginf(top), 0.0, top))
+                total = prob.sum(-1, keepdims=True)
+                # worlds breaking a hard formula: never met by a chain
+                prob = np.where(total > 0, prob / np.where(total > 0, total, 1.0), 1.0 / k)
+                cum = np.cumsum(prob, axis=-1)
+                cond = np.einsum("smk,mka->sma", prob, col.state_values)
+            n_valid = (~col.invalid).sum(-1)
+            last = np.arange(k)[None, :] >= n_valid[:, None] - 1  # never passed: the last state
+            cdf = np.where(last[None], 2.0, cum)[..., :-1]
+            block_codes = (col.states * bit[col.atoms][:, None, :]).sum(-1)  # [M, K]
+            keep = (2**h - 1) & ~int(bit[col.atoms].sum())
+            m = col.atoms.shape[0]
+            columns = {int(x): j for j, x in enumerate(col.atoms.ravel()) if x < h}
+            out.append(
+                _StateTable(
+                    np.ascontiguousarray(cdf.reshape(2**h, -1)),
+                    np.ascontiguousarray(cond).ravel(),
+                    np.diff(block_codes, axis=-1).ravel().astype(np.int32),
+                    int(block_codes[:, 0].sum()),
+                    keep,
+                    m,
+                    k,
+                    columns,
+                )
+            )
+        return out
+
+    def pair_truth_tables(self, formula_truth: BoolArray) -> list[BoolArray] | None:
+        """Per colour, the truth ``[2**h, P * K]`` of each (formula, block) pair's formula with
+        the block in each of its states, for every local world (see :meth:`state_tables`), read
+        from the formulas' truth table ``formula_truth[2**h, U]``."""
+        h = self.h
+        size = sum(len(col.pattern) * col.states.shape[1] for col in self.colours)
+        if 2**h * size > 8 * STATE_LIMIT:
+            return None
+        bit = np.append(np.left_shift(1, np.arange(h)), [0, 0, 0])
+        by_formula = np.ascontiguousarray(formula_truth.T)
+        codes = np.arange(2**h)
+        out = []
+        for col in self.colours:
+            block_codes = (col.states * bit[col.atoms][:, None, :]).sum(-1)  # [M, K]
+            owner = col.incidence.argmax(0)  # the block of each pair
+            others = (2**h - 1) & ~bit[col.atoms].sum(-1)[owner]  # [P]
+            k = col.states.shape[1]
+            truth = np.empty((len(col.pattern) * k, 2**h), dtype=bool)
+            for p, u in enumerate(col.pattern):
+                kept = codes & others[p]
+                for j in range(k):
+                    truth[p * k + j] = by_formula[u][kept | block_codes[owner[p], j]]
+            truth = np.ascontiguousarray(truth.T)
+            out.append(truth)
         return out
 
     def blankets(self, col: _Colour) -> list[list[int]]:
@@ -471,6 +651,70 @@ class _BlockKernel:
         self.used = np.flatnonzero((self.weights != 0) | self.hard)
         self.blocks = sampling_blocks(net, world)
         self.sweeper = _Sweeper(net, self.used, self.blocks.table)
+        self._watched: tuple[bytes, list[tuple[IntArray, FloatArray]]] | None = None
+
+    def steps(
+        self, state: BoolArray, rng: np.random.Generator, n: int, watch: IntArray
+    ) -> tuple[BoolArray, BoolArray, FloatArray]:
+        """``n`` steps from ``state``; also the values ``[n, chains, len(watch)]`` of the local
+        atoms ``watch`` after each step and their ``atom_probs`` (``0`` off the hidden atoms)."""
+        chains = state.shape[0]
+        values = np.zeros((n, chains, len(watch)), dtype=bool)
+        probs = np.zeros((n, chains, len(watch)))
+        hidden = watch < self.h
+        for t in range(n):
+            state, atom_probs = self.step(state, rng)
+            values[t] = state[:, watch]
+            probs[t][:, hidden] = atom_probs[:, watch[hidden]]
+        return state, values, probs
+
+    def step(self, state: BoolArray, rng: np.random.Generator) -> tuple[BoolArray, FloatArray]:
+        raise NotImplementedError
+
+    def encode(self, state: BoolArray) -> CodeArray:
+        """Local worlds ``[chains, h + 3]`` as codes (bit ``i``: hidden atom ``i``)."""
+        bits = np.left_shift(1, np.arange(self.h), dtype=np.int32)
+        return np.asarray(state[:, : self.h].astype(np.int32) @ bits)
+
+    def state_outputs(
+        self,
+        tables: list[_StateTable],
+        before: CodeArray,
+        after: CodeArray,
+        watch: IntArray,
+    ) -> tuple[BoolArray, BoolArray, FloatArray]:
+        """:meth:`steps`' outputs from the codes ``before[c, t]`` each colour's last Gibbs update
+        in step ``t`` started from and ``after[t]`` each step ended in."""
+        h = self.h
+        bit = np.left_shift(1, np.arange(h + 3), dtype=np.int32)
+        code = after[-1]
+        out = np.zeros((len(code), h + 3), dtype=bool)
+        out[:, :h] = (code[:, None] & bit[:h]) != 0
+        out[:, h + 1] = True
+        # the TRUE column as a bit that is always set
+        values = ((after | bit[h + 1])[..., None] & bit[watch]) != 0
+        probs = np.zeros((*after.shape, len(watch)))
+        for c, (mine, cond) in enumerate(self.watched_conditionals(tables, watch)):
+            if len(mine):
+                probs[..., mine] = cond.take(before[c], axis=0)
+        return out, values, probs
+
+    def watched_conditionals(
+        self, tables: list[_StateTable], watch: IntArray
+    ) -> list[tuple[IntArray, FloatArray]]:
+        """Per colour, the places in ``watch`` of its atoms and their conditionals
+        ``[2**h, len]`` (kept for the last ``watch`` asked)."""
+        key = watch.tobytes()
+        if self._watched is None or self._watched[0] != key:
+            h = self.h
+            parts = []
+            for table in tables:
+                mine = np.array([j for j, a in enumerate(watch) if int(a) in table.columns])
+                cols = [table.columns[int(watch[j])] for j in mine]
+                cond = table.cond.reshape(2**h, -1)[:, cols]
+                parts.append((mine.astype(np.int64), np.ascontiguousarray(cond)))
+            self._watched = (key, parts)
+        return self._watched[1]
 
     def random_worlds(self, rng: np.random.Generator, chains: int) -> BoolArray:
         table = self.blocks.table
@@ -516,9 +760,32 @@ class GibbsKernel(_BlockKernel):
         super().__init__(net, world)
         self.soft = np.where(self.hard, 0.0, self.weights)
         self.tables = self.sweeper.tables(self.soft, self.hard)
+        self.state_tables = self.sweeper.state_tables(self.soft, self.hard, self.tables)
 
     def step(self, state: BoolArray, rng: np.random.Generator) -> tuple[BoolArray, FloatArray]:
+        if self.state_tables is not None:
+            watch = np.arange(self.h)
+            state, _, probs = self.steps(state, rng, 1, watch)
+            return state, probs[0]
         return self.sweeper.sweep(state.copy(), rng, self.soft, self.hard, None, tables=self.tables)
+
+    def steps(
+        self, state: BoolArray, rng: np.random.Generator, n: int, watch: IntArray
+    ) -> tuple[BoolArray, BoolArray, FloatArray]:
+        tables = self.state_tables
+        if tables is None:
+            return super().steps(state, rng, n, watch)
+        chains, n_c = state.shape[0], len(tables)
+        code = self.encode(state)
+        draws = [_gibbs_draws(rng, (n, chains), t) for t in tables]
+        before = np.empty((n_c, n, chains), dtype=np.int32)
+        after = np.empty((n, chains), dtype=np.int32)
+        for t in range(n):
+            for c, table in enumerate(tables):
+                before[c, t] = code
+                code = _draw_codes(table, code, draws[c][t])
+            after[t] = code
+        return self.state_outputs(tables, before, after, watch)
 
 
 class MCSATKernel(_BlockKernel):
@@ -550,6 +817,45 @@ class MCSATKernel(_BlockKernel):
         self.gibbs_sweeps = gibbs_sweeps
         self.tables = self.sweeper.tables(self.soft, self.hard) if gibbs_sweeps else None
         self.slice_tables = self.sweeper.slice_tables() if gibbs_sweeps else None
+        self.state_tables = (
+            self.sweeper.state_tables(self.soft, self.hard, self.tables)
+            if self.tables is not None
+            else None
+        )
+        self.formula_truth = formula_truth_table(net) if self.state_tables else None
+        self.pair_tables = (
+            None
+            if self.formula_truth is None
+            else self.sweeper.pair_truth_tables(self.formula_truth)
+        )
+
+    def steps(
+        self, state: BoolArray, rng: np.random.Generator, n: int, watch: IntArray
+    ) -> tuple[BoolArray, BoolArray, FloatArray]:
+        tables, pairs, truth_of = self.state_tables, self.pair_tables, self.formula_truth
+        if tables is None or pairs is None or truth_of is None:
+            return super().steps(state, rng, n, watch)
+        chains = state.shape[0]
+        colours = self.sweeper.colours
+        code = self.encode(state)
+        slice_u = [rng.random((n, self.sweeps, chains, len(col.atoms), 1)) for col in colours]
+        gibbs_u = [_gibbs_draws(rng, (n, self.gibbs_sweeps, chains), t) for t in tables]
+        coins = rng.random((n, chains, len(self.keep_prob))) < self.keep_prob
+        before = np.empty((len(tables), n, chains), dtype=np.int32)
+        after = np.empty((n, chains), dtype=np.int32)
+        for t in range(n):
+            # a kept formula keeps its truth: satisfied positive, falsified negative ones, hard
+            truth = truth_of.take(code, axis=0)
+            kept = (coins[t] & np.where(truth, self.positive, self.negative)) | self.hard
+            for r in range(self.sweeps):
+                for c, (col, table) in enumerate(zip(colours, tables, strict=True)):
+                    code = _slice_codes(col, table, pairs[c], code, truth, kept, slice_u[c][t, r])
+            for r in range(self.gibbs_sweeps):
+                for c, table in enumerate(tables):
+                    before[c, t] = code
+                    code = _draw_codes(table, code, gibbs_u[c][t, r])
+            after[t] = code
+        return self.state_outputs(tables, before, after, watch)
 
     def step(self, state: BoolArray, rng: np.random.Generator) -> tuple[BoolArray, FloatArray]:
         world = state.copy()

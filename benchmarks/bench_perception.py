@@ -8,7 +8,9 @@
 
 Timing mode (default):
 
-* CNN inference per image (``perception=cnn``: crop + resize + forward), target ≤ 20 ms;
+* CNN per image (``perception=cnn``), target ≤ 20 ms: as run by default (the target found in
+  the point cloud by the regions stage's segmentation, then crop + resize + forward), and with
+  the crop taken from the simulator's mask (crop + resize + forward only);
 * regions per object (``regions=patches``, with and without the simulator's mask), ≤ 200 ms;
 * grasp pose per region: ``grasp_pose=antipodal`` (the default, on the ``regions=patches``
   output without the mask, with the PR2's gripper; every region of the object from one fresh
@@ -70,7 +72,8 @@ def against(ms: list[float], target_ms: float) -> dict[str, float]:
 
 #: timing figure -> its row in the markdown table
 TIMING_ROWS = {
-    "cnn_per_image": "CNN inference per image (`perception=cnn`)",
+    "cnn_per_image": "CNN per image (`perception=cnn`: target found in the cloud, crop, forward)",
+    "cnn_per_image_mask": "CNN per image, crop from the simulator's mask (crop and forward only)",
     "regions_per_object_mask": "regions per object, with the simulator's mask",
     "regions_per_object_no_mask": "regions per object, without the mask (`regions=patches`)",
     "antipodal_per_region": "grasp pose per region, `grasp_pose=antipodal`",
@@ -167,6 +170,7 @@ def main() -> None:
 
     frames = benchmark_frames()
     cnn = CnnPerception(CnnConfig(threads=args.threads))
+    cnn_mask = CnnPerception(CnnConfig(threads=args.threads, use_sim_mask=True))
     masked = Patches(PatchesConfig(segment=SegmentConfig(use_sim_mask=True)))
     unmasked = Patches(PatchesConfig(segment=SegmentConfig(use_sim_mask=False)))
     pose = DominantPlane(DominantPlaneConfig())
@@ -177,10 +181,11 @@ def main() -> None:
         "repeats": args.repeats,
         "classes": list(CLASSES),
     }
-    cnn_ms, reg_ms, reg_nomask_ms, pose_ms, anti_ms = [], [], [], [], []
+    cnn_ms, cnn_mask_ms, reg_ms, reg_nomask_ms, pose_ms, anti_ms = [], [], [], [], [], []
     n_poses = n_pose_ok = n_anti = n_anti_ok = 0
     for f in frames:
         cnn_ms += timed(partial(cnn, f), args.repeats)
+        cnn_mask_ms += timed(partial(cnn_mask, f), args.repeats)
         reg_ms += timed(partial(masked, f), max(3, args.repeats // 3))
         reg_nomask_ms += timed(partial(unmasked, f), max(3, args.repeats // 3))
         regions = masked(f)
@@ -205,6 +210,7 @@ def main() -> None:
             n_anti += len(patches)
             n_anti_ok += sum(isinstance(antipodal(r, f, scene), list) for r in patches)
     res["cnn_per_image"] = against(cnn_ms, 20)
+    res["cnn_per_image_mask"] = against(cnn_mask_ms, 20)
     res["regions_per_object_mask"] = against(reg_ms, 200)
     res["regions_per_object_no_mask"] = against(reg_nomask_ms, 200)
     res["antipodal_per_region"] = {**against(anti_ms, 20), "poses": n_anti_ok, "regions": n_anti}

@@ -28,18 +28,23 @@ def rendering_available() -> bool:
     """Whether SAPIEN can create a Vulkan render device here (lavapipe on CPU machines)."""
     if os.environ.get("GRASPAFF_NO_RENDER"):
         return False
-    return _probe_render()
+    return _process_render_system() is not None
 
 
 @functools.cache
-def _probe_render() -> bool:
+def _process_render_system() -> Any:
+    """A render system held for the rest of the process, or None where none can be made.
+
+    SAPIEN frees its Vulkan device with the last render system, and lavapipe its compiled
+    shaders with it: without this one, every world built after the previous one was dropped
+    (each robot-trials class unit, each test) would compile them again (about 5 s idle).
+    """
     try:
         import sapien
 
-        sapien.render.RenderSystem()
+        return sapien.render.RenderSystem()
     except Exception:
-        return False
-    return True
+        return None
 
 
 def _pose(T: FloatArray) -> Any:

@@ -23,6 +23,8 @@ from graspaff.types import FloatArray
 
 IntArray = npt.NDArray[np.int64]
 BoolArray = npt.NDArray[np.bool_]
+UP = np.array([0.0, 0.0, 1.0])  # the world's up: gravity's opposite, the support's normal
+UP.flags.writeable = False
 
 
 @dataclass(frozen=True)
@@ -167,7 +169,7 @@ def separating_plane(
     w = beta[:3] / scale
     norm = float(np.linalg.norm(w))
     if norm == 0.0:
-        return np.array([0.0, 0.0, 1.0]), float(centre[2])
+        return UP.copy(), float(centre[2])
     normal = w / norm
     return normal, float(normal @ centre - beta[3] / norm)
 
@@ -293,7 +295,7 @@ def estimate_normals(
     (itself included), at least ``k`` of them, when they are known already."""
     n = len(points)
     if n < 3:
-        return np.tile(np.array([0.0, 0.0, 1.0]), (n, 1))
+        return np.tile(UP, (n, 1))
     k = min(k, n)
     if neighbours is None:
         _, nbrs = cKDTree(points).query(points, k=k)

@@ -19,13 +19,11 @@ import numpy.typing as npt
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 
 from graspaff.types import FloatArray
-from graspaff_perception.geometry import BoolArray, group_boxes, percentile, row_norms
+from graspaff_perception.geometry import UP, BoolArray, group_boxes, percentile, row_norms
 from graspaff_perception.patches.config import FeaturesConfig
 
 if TYPE_CHECKING:
     from graspaff_perception.patches.decompose import Decomposition
-
-UP = np.array([0.0, 0.0, 1.0])
 
 
 # -- the canonical frame --------------------------------------------------------------------

@@ -25,6 +25,7 @@ from scipy.spatial import cKDTree
 from graspaff.types import CameraFrame, FloatArray, NoResult
 from graspaff_perception.frames import finite_cloud, grid_cloud
 from graspaff_perception.geometry import (
+    UP,
     BoolArray,
     IntArray,
     Plane,
@@ -37,8 +38,6 @@ from graspaff_perception.geometry import (
     voxel_groups,
 )
 from graspaff_perception.patches.config import STAGE, SegmentConfig
-
-UP = np.array([0.0, 0.0, 1.0])
 
 
 @dataclass(frozen=True)

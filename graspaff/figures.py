@@ -1,5 +1,6 @@
 """Figures: the head-camera image with grasp regions colour-coded and the top (affordance,
-region) labels sized by probability (the paper's Fig. 1 / Fig. 6); the robot experiment's
+region) labels sized by probability (the paper's Fig. 1 / Fig. 6); a grasp episode's
+third-person view with its caption, outcome and region legend; the robot experiment's
 Fig. 5 (normalised (affordance, region) weights per shape context) and Table II as bars."""
 
 from __future__ import annotations
@@ -127,6 +128,42 @@ def scene_figure(
             )
     total = h / 100 + legend + header
     fig.subplots_adjust(left=0, right=1, top=1 - header / total, bottom=legend / total)
+    save_atomic(fig, path)
+
+
+def overview_figure(
+    rgb: np.ndarray,
+    path: Path,
+    regions: Mapping[int, str],
+    target: int,
+    title: str = "",
+    outcome: str = "",
+) -> None:
+    """Write a third-person image whose regions are already tinted in ``REGION_COLOURS``, with
+    ``title`` and ``outcome`` above and a legend naming each of ``regions`` (label -> name), the
+    ``target`` region marked."""
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Patch
+
+    h, w = rgb.shape[:2]
+    header = 0.45 if title or outcome else 0.0
+    fig = Figure(figsize=(w / 100, h / 100 + header))
+    ax = fig.subplots()
+    ax.imshow(rgb)
+    ax.axis("off")
+    if title or outcome:
+        ax.set_title("\n".join(t for t in (title, outcome) if t), fontsize=9, loc="left")
+    handles = [
+        Patch(
+            color=REGION_COLOURS[r],
+            label=f"region {r}: {name}" + (" (target)" if r == target else ""),
+        )
+        for r, name in sorted(regions.items())
+        if r in REGION_COLOURS
+    ]
+    ax.legend(handles=handles, loc="upper right", fontsize=7, framealpha=0.7)
+    total = h / 100 + header
+    fig.subplots_adjust(left=0, right=1, top=1 - header / total, bottom=0)
     save_atomic(fig, path)
 
 

@@ -4,7 +4,8 @@
 places the object (``task.region`` defaults to the class's first graspable one), computes a
 grasp pose from the ground-truth patch and the object's labelled surface
 (:func:`graspaff_sapien.trials.grasp_region`: candidates, retries), executes it with
-the ``send`` stage and writes ``head.png``, ``overview.png`` (target region colour-coded) and
+the ``send`` stage and writes ``head.png``, ``overview.png`` (the regions colour-coded, the target
+strongest, with a caption, the outcome and a legend of the regions) and
 ``episode.json`` into the run directory (each atomically).
 """
 
@@ -20,7 +21,7 @@ import numpy as np
 
 from graspaff.catalogue import REGIONS
 from graspaff.data import write_atomic
-from graspaff.figures import REGION_COLOURS, region_colour_255
+from graspaff.figures import REGION_COLOURS, overview_figure, region_colour_255
 from graspaff.pipeline import build_scene, robot_and_ik, send_node
 from graspaff.registry import ConfigError, RunContext
 from graspaff.types import NoResult
@@ -88,7 +89,19 @@ def run_episode(
     result, pose = grasp_region(env, int(region), send, max_attempts=task_cfg.max_attempts)
     t0 = time.perf_counter()
     if images:
-        write_png(out / "overview.png", overview_image(env, region))
+        overview_figure(
+            overview_image(env, region),
+            out / "overview.png",
+            env.model.cls.regions,
+            int(region),
+            title=f"{env.model.name} in the {scene_name}, region {region} "
+            f"({env.model.cls.regions[int(region)]}), {env.world.spec.name}, seed {seed}",
+            outcome=(
+                f"held (lifted {result.lift_height_m:.3f} m)"
+                if result.success
+                else f"failed: {result.reason}"
+            ),
+        )
     t_over = time.perf_counter() - t0
     timings = {
         "build": t_build,

@@ -34,6 +34,7 @@ from graspaff.types import (
     ExecutionResult,
     GraspAffordance,
     GraspScene,
+    Gripper,
     GripperPose,
     Labels,
     NoResult,
@@ -280,59 +281,95 @@ def run_algorithm1(
     if out.failure is not None:
         return out
     out.selection = out.chosen = selection
-    gripper = env.gripper()
+    grasping = _Grasping(out, env, stages, tries, timed, frame, regions, env.gripper())
     left = [r for r in regions.labels if r != selection.region]
-    tried: list[GripperPose] = []
-    executed = 0
-    seen, found = frame, regions
-    while True:
-        region, on_region = selection.region, 0
-        while executed < tries.max and on_region < tries.per_region:
-            patch = found.regions.get(region)
-            if patch is None:  # looking again, the regions stage no longer finds it
-                out.failure = NoResult("regionsFromCloud", "region lost", f"region {region}")
-                out.tries.append(
-                    {"region": region, "stage": out.failure.stage, "reason": "region lost"}
-                )
-                break
-            scene = GraspScene(found, gripper)
-            value = timed("extractGraspPose", stages.grasp_pose, patch, seen, scene)
-            if isinstance(value, NoResult):
-                out.tries.append({"region": region, "stage": value.stage, "reason": value.reason})
-                break
-            fresh = [p for p in ranked_poses(value) if not any(same_grasp(p, t) for t in tried)]
-            moved = False
-            for candidate in fresh:
-                pose = (
-                    candidate if candidate.region is not None else replace(candidate, region=region)
-                )
-                out.selection, out.pose, out.failure = selection, pose, None
-                tried.append(pose)
-                result = timed("sendToRobot", stages.send, pose, env)
-                out.result = result
-                out.tries.append(
-                    {"region": region, "stage": "sendToRobot", "reason": result.reason}
-                )
-                if result.success or result.reason in FINAL_REASONS:
-                    return out
-                moved = result.extra.get("moved", True) is not False
-                if moved:
-                    break
-            if not moved:
-                break  # every pose left was refused without moving
-            executed += 1
-            on_region += 1
-            if executed < tries.max:  # look again: the object may have moved
-                seen = timed("observe", env.observe)
-                again = timed("regionsFromCloud", stages.regions, seen)
-                if isinstance(again, NoResult):
-                    return out
-                found = again
-                out.failure = None
-        if executed >= tries.max or not tries.next_region or not left:
-            return out
+    while not grasping.on_region(selection):
+        if grasping.executed >= tries.max or not tries.next_region or not left:
+            break
         chosen = stages.select(ga_r, left, selection.affordance)
         if isinstance(chosen, NoResult):
-            return out
+            break
         selection = replace(chosen, requested=selection.requested)
         left.remove(selection.region)
+    return out
+
+
+@dataclass
+class _Grasping:
+    """The grasp tries of one run of :func:`run_algorithm1`, across the regions it tries:
+    the poses sent so far, the executed tries, and the latest look at the scene."""
+
+    out: Outcome
+    env: Environment
+    stages: Stages
+    tries: TriesConfig
+    timed: Callable[..., Any]  # run_algorithm1's stage call: timed, NoResult recorded
+    seen: CameraFrame
+    found: Regions
+    gripper: Gripper
+    sent: list[GripperPose] = field(default_factory=list)
+    executed: int = 0
+
+    def on_region(self, selection: Selection) -> bool:
+        """Try ``selection``'s region, up to ``tries.per_region`` executed tries; whether the
+        run is over (held, a final failure, or the scene not found again after a try)."""
+        on_region = 0
+        while self.executed < self.tries.max and on_region < self.tries.per_region:
+            poses = self.fresh_poses(selection.region)
+            if poses is None:
+                return False
+            sent = self.send(selection, poses)
+            if sent != "moved":
+                return sent == "over"
+            self.executed += 1
+            on_region += 1
+            if self.executed < self.tries.max and not self.look_again():
+                return True
+        return False
+
+    def fresh_poses(self, region: int) -> list[GripperPose] | None:
+        """The pose stage's ranked poses for ``region`` in the latest look, less those already
+        sent; None (recorded as a try) where the region or its poses are not found."""
+        patch = self.found.regions.get(region)
+        if patch is None:  # looking again, the regions stage no longer finds it
+            self.out.failure = NoResult("regionsFromCloud", "region lost", f"region {region}")
+            self.out.tries.append(
+                {"region": region, "stage": "regionsFromCloud", "reason": "region lost"}
+            )
+            return None
+        scene = GraspScene(self.found, self.gripper)
+        value = self.timed("extractGraspPose", self.stages.grasp_pose, patch, self.seen, scene)
+        if isinstance(value, NoResult):
+            self.out.tries.append({"region": region, "stage": value.stage, "reason": value.reason})
+            return None
+        poses = ranked_poses(value)
+        fresh = [p for p in poses if not any(same_grasp(p, t) for t in self.sent)]
+        return [p if p.region is not None else replace(p, region=region) for p in fresh]
+
+    def send(self, selection: Selection, poses: Sequence[GripperPose]) -> str:
+        """Send ``poses`` in turn until one moves the robot: "over" (held, or a final failure),
+        "moved" (an executed try failed) or "refused" (each was refused without moving)."""
+        out = self.out
+        for pose in poses:
+            out.selection, out.pose, out.failure = selection, pose, None
+            self.sent.append(pose)
+            result = self.timed("sendToRobot", self.stages.send, pose, self.env)
+            out.result = result
+            out.tries.append(
+                {"region": selection.region, "stage": "sendToRobot", "reason": result.reason}
+            )
+            if result.success or result.reason in FINAL_REASONS:
+                return "over"
+            if result.extra.get("moved", True) is not False:
+                return "moved"
+        return "refused"
+
+    def look_again(self) -> bool:
+        """Observe the scene and find its regions again (the object may have moved); whether
+        the regions stage found them."""
+        self.seen = self.timed("observe", self.env.observe)
+        again = self.timed("regionsFromCloud", self.stages.regions, self.seen)
+        if isinstance(again, NoResult):
+            return False
+        self.found, self.out.failure = again, None
+        return True

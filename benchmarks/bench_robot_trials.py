@@ -7,9 +7,11 @@ run dir, real physics), with ``task.jobs`` local workers, then reads the per-tri
     .venv/bin/python benchmarks/bench_robot_trials.py --reasoner mln --classes mug,book,ball \
         --per-class 2 --jobs 2
 
-The estimate for 400 trials is ``setup + 400 * mean_trial / jobs`` where ``setup`` is one
-knowledge-base fit, scene build and renderer warm-up per class (16 classes, shared by the
-workers).  Other work sharing the cores makes both numbers pessimistic; say so when quoting.
+The estimate for 400 trials is ``(16 * setup + 400 * mean_trial) / jobs + warm_up``, where
+``setup`` is one knowledge-base fit and scene build per class (16 classes, shared by the
+workers) and ``warm_up`` the renderer's first frame, paid once per worker process (the
+workers run in parallel).  Other work sharing the cores makes the numbers pessimistic; say so
+when quoting.
 ``--markdown`` prints the figures as the markdown table of ``docs/benchmarks.md`` instead of JSON,
 with the date and machine (``--out`` still writes the JSON).
 """
@@ -38,7 +40,8 @@ def figures_markdown(figures: dict[str, Any]) -> str:
             "per trial, mean (median)",
             f"{figures['mean_trial_s']} s ({figures['median_trial_s']} s)",
         ),
-        ("setup per class (KB fit, scene, renderer warm-up)", f"{figures['setup_per_class_s']} s"),
+        ("setup per class (KB fit, scene)", f"{figures['setup_per_class_s']} s"),
+        ("renderer warm-up, once per worker", f"{figures['warm_up_s']} s"),
         ("estimate for the 400-trial experiment", f"{figures['estimate_400_trials_min']} min"),
         *((f"stage `{k}`, mean per trial", f"{v} s") for k, v in figures["mean_stage_s"].items()),
     ]
@@ -79,14 +82,16 @@ def main() -> None:
         doc = json.loads((run / "robot_trials.json").read_text())
     trials = doc["trials"]
     totals = np.array([t["timings_s"]["total"] for t in trials])
-    # a unit's first trial carries the renderer warm-up; its setup the KB fits and scene
+    # a unit's setup is its KB fits and scene; a worker's first trial renders its first frame
     first = {t["class"]: t for t in trials if t["unit_setup_s"] > 0}
-    setup = [t["unit_setup_s"] + t["timings_s"].get("observe", 0.0) for t in first.values()]
+    setup = [t["unit_setup_s"] for t in first.values()]
+    observe = np.array([t["timings_s"].get("observe", 0.0) for t in trials])
+    warm_up = float(observe.max() - np.median(observe)) if len(observe) else 0.0
     steady = [t["timings_s"]["total"] for t in trials if t["unit_setup_s"] == 0 or len(trials) == 1]
     per_trial = float(np.mean(steady)) if steady else float(np.mean(totals))
     per_class_setup = float(np.mean(setup)) if setup else 0.0
     jobs = max(1, min(args.jobs, len(first) or 1))
-    estimate = (16 * per_class_setup + 400 * per_trial) / max(args.jobs, 1)
+    estimate = (16 * per_class_setup + 400 * per_trial) / max(args.jobs, 1) + warm_up
     stages: dict[str, float] = {}
     for t in trials:
         for k, v in t["timings_s"].items():
@@ -100,6 +105,7 @@ def main() -> None:
         "mean_trial_s": round(per_trial, 2),
         "median_trial_s": round(float(np.median(totals)), 2),
         "setup_per_class_s": round(per_class_setup, 1),
+        "warm_up_s": round(warm_up, 1),
         "mean_stage_s": {k: round(v, 3) for k, v in stages.items()},
         "estimate_400_trials_min": round(estimate / 60, 1),
     }

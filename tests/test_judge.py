@@ -83,3 +83,16 @@ def test_the_task_is_judged_against_the_shares() -> None:
         "pair": False,
     }
     assert judge_task(truth, None, None) == {"detection": False, "acceptable": False, "pair": False}
+
+
+def test_an_environment_whose_truth_lacks_the_mesh_cannot_be_judged() -> None:
+    import pytest
+
+    from graspaff.trials.runner import judge_truth
+
+    class NoMesh:
+        def truth(self) -> Truth:
+            return Truth(object="mug", values={"location": "kitchen"})
+
+    with pytest.raises(ValueError, match="no values, mesh and object_pose"):
+        judge_truth(NoMesh(), "mug")  # type: ignore[arg-type]

@@ -292,3 +292,19 @@ def test_a_region_not_found_again_is_recorded_and_the_next_region_tried() -> Non
         (1, "ok"),
     ]
     assert out.success and out.selection is not None and out.selection.region == 1
+
+
+def test_a_config_without_a_send_stage_is_refused_naming_the_choices(tmp_path: Path) -> None:
+    from omegaconf import OmegaConf
+
+    from graspaff.pipeline import send_node
+    from graspaff.plugins import load_registries
+    from graspaff.registry import ConfigError
+
+    registries = load_registries()
+    with pytest.raises(
+        ConfigError, match=r"no send implementation selected .*available: .*dry_run"
+    ):
+        send_node(OmegaConf.create({"send": None}), tmp_path, registries)
+    node = send_node(OmegaConf.create({"send": {"name": "dry_run"}}), tmp_path, registries)
+    assert node["name"] == "dry_run"

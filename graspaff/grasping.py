@@ -309,8 +309,10 @@ def _chord_ends(
         n_d = n_d_rows[rows, direction]
         cos_lo = -(n_d @ lo_side) / np.maximum(n_lo, 1)
         cos_hi = (n_d @ hi_side) / np.maximum(n_hi, 1)
-        facing = (n_lo > 0) & (n_hi > 0) & (cos_lo >= p.antipodal_cos) & (cos_hi >= p.antipodal_cos)
-        ok = ok[facing]
+        antipodal = (
+            (n_lo > 0) & (n_hi > 0) & (cos_lo >= p.antipodal_cos) & (cos_hi >= p.antipodal_cos)
+        )
+        ok = ok[antipodal]
     return ok, in_region.tolist()
 
 

@@ -12,7 +12,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
@@ -346,7 +346,9 @@ class _Grasping:
         fresh = [p for p in poses if not any(same_grasp(p, t) for t in self.sent)]
         return [p if p.region is not None else replace(p, region=region) for p in fresh]
 
-    def send(self, selection: Selection, poses: Sequence[GripperPose]) -> str:
+    def send(
+        self, selection: Selection, poses: Sequence[GripperPose]
+    ) -> Literal["over", "moved", "refused"]:
         """Send ``poses`` in turn until one moves the robot: "over" (held, or a final failure),
         "moved" (an executed try failed) or "refused" (each was refused without moving)."""
         out = self.out
